@@ -1,0 +1,41 @@
+"""Options and helpers shared by the subcommands."""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+
+def add_registry_option(parser: argparse.ArgumentParser) -> None:
+    """``--registry DIR`` (repeatable): extra descriptor folders, searched first."""
+    parser.add_argument(
+        "--registry",
+        action="append",
+        metavar="DIR",
+        default=None,
+        help="extra registry folder(s) of hand descriptors, searched before RETARGET_REGISTRY, "
+        "the per-user folder and the packaged hands; repeatable",
+    )
+
+
+def add_command(
+    subparsers: Any, name: str, help_text: str, description: str | None = None
+) -> argparse.ArgumentParser:
+    """A subcommand parser with ``--registry`` already added."""
+    parser: argparse.ArgumentParser = subparsers.add_parser(
+        name,
+        help=help_text,
+        description=description or help_text,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    add_registry_option(parser)
+    return parser
+
+
+def format_table(rows: list[list[str]], header: list[str]) -> str:
+    """A plain-text table with left-aligned columns."""
+    widths = [max(len(str(r[i])) for r in [header, *rows]) for i in range(len(header))]
+    lines = ["  ".join(str(c).ljust(w) for c, w in zip(header, widths)).rstrip()]
+    lines.append("  ".join("-" * w for w in widths))
+    lines += ["  ".join(str(c).ljust(w) for c, w in zip(row, widths)).rstrip() for row in rows]
+    return "\n".join(lines)

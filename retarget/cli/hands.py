@@ -1,0 +1,230 @@
+"""``retarget list``, ``show``, ``add`` and ``import-xml``: the registry from the command line."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from typing import Any
+
+import numpy as np
+
+from retarget.cli.common import add_command, format_table
+from retarget.errors import RegistryError
+from retarget.subspace import AXES, TAGS
+
+
+def register(subparsers: Any) -> None:
+    """Add the registry subcommands."""
+    p = add_command(subparsers, "list", "list the registered hands (name, DOF, source, tags)")
+    p.set_defaults(run=run_list)
+
+    p = add_command(subparsers, "show", "show one hand: joints, tags, limits, origin, A, delta")
+    p.add_argument("name", help="a registered hand name")
+    p.add_argument("--json", action="store_true", help="print one JSON object instead")
+    p.add_argument("--calibration", metavar="FILE", help="an operator calibration for this hand")
+    p.set_defaults(run=run_show)
+
+    p = add_command(
+        subparsers,
+        "add",
+        "add a hand from a URDF and joint tags to a user registry folder",
+        description=(
+            "Add a hand from a URDF plus one tag per actuated joint. The descriptor is written "
+            "into --registry DIR, else the first RETARGET_REGISTRY folder, else the per-user "
+            "folder; never into the installed package.\n\n"
+            "example: retarget add my_hand.urdf --name my_hand --tag j1=spread --tag j2=-size "
+            "--tag j3=curl --palm palm --tip thumb=thumb_tip --tip index=index_tip"
+        ),
+    )
+    p.add_argument("urdf", help="path to the URDF file")
+    p.add_argument("--name", required=True, help="the new hand's name")
+    p.add_argument("--root", metavar="LINK", help="root link of the hand inside a larger robot")
+    p.add_argument(
+        "--tag",
+        action="append",
+        default=[],
+        metavar="JOINT=TAG",
+        help=f"tag of an actuated joint; tags: {', '.join(TAGS)}; repeat for every joint",
+    )
+    p.add_argument(
+        "--origin",
+        action="append",
+        default=[],
+        metavar="JOINT=VALUE",
+        help="origin value (rad or m) of a joint; others are 0",
+    )
+    p.add_argument("--palm", metavar="FRAME", help="the palm frame (an existing URDF frame)")
+    p.add_argument(
+        "--tip",
+        action="append",
+        default=[],
+        metavar="FINGER=FRAME",
+        help="a fingertip frame; repeatable",
+    )
+    p.add_argument("--side", default="right", choices=("right", "left", "none"))
+    p.add_argument("--description", default="")
+    p.add_argument("--force", action="store_true", help="replace an existing hand of that name")
+    p.set_defaults(run=run_add)
+
+    p = add_command(
+        subparsers,
+        "import-xml",
+        "import a hand model in the paper authors' XML format into a descriptor",
+    )
+    p.add_argument("xml", help="the XML hand-model file")
+    p.add_argument(
+        "--urdf",
+        help="the hand's URDF; without it, a joints-only URDF is generated from the XML's limits",
+    )
+    p.add_argument("--name", help="the hand's name (default: the XML's Name attribute)")
+    p.add_argument(
+        "--degrees",
+        action="store_true",
+        help="the XML's origin and limits are in degrees (converted to radians)",
+    )
+    p.add_argument("--force", action="store_true", help="replace an existing hand of that name")
+    p.set_defaults(run=run_import_xml)
+
+
+def run_list(args: argparse.Namespace) -> int:
+    """Print the table of hands."""
+    from retarget.api import list_hands
+
+    hands = list_hands(args.registry)
+    rows = [[h.name, str(h.dof), h.kind, h.side, h.source, h.tags] for h in hands]
+    print(format_table(rows, ["name", "dof", "kind", "side", "source", "tags"]))
+    return 0
+
+
+def _show_json(hand: Any) -> dict[str, Any]:
+    return {
+        "name": hand.name,
+        "description": hand.descriptor.description,
+        "kind": hand.kind,
+        "side": hand.side,
+        "urdf": str(hand.source.path),
+        "root_link": hand.descriptor.root_link,
+        "joint_names": list(hand.joint_names),
+        "tags": list(hand.tags),
+        "lower": hand.lower.tolist(),
+        "upper": hand.upper.tolist(),
+        "origin": hand.origin.tolist(),
+        "A": hand.projection.tolist(),
+        "delta": hand.delta.tolist(),
+        "delta_star": hand.subspace.delta_star.tolist(),
+        "axes": list(AXES),
+        "frames": {"palm": hand.palm_frame, "fingertips": dict(hand.fingertip_frames)},
+        "mimic": [
+            {"joint": m.name, "leader": m.leader, "multiplier": m.multiplier, "offset": m.offset}
+            for m in hand.source.mimic
+        ],
+        "calibrated": hand.calibration is not None,
+    }
+
+
+def run_show(args: argparse.Namespace) -> int:
+    """Print one hand."""
+    from retarget.api import load_hand
+
+    hand = load_hand(args.name, args.registry, calibration=args.calibration)
+    if args.json:
+        print(json.dumps(_show_json(hand), indent=2))
+        return 0
+    print(f"{hand.name}: {hand.descriptor.description}")
+    print(
+        f"  urdf: {hand.source.path}"
+        + (f" [root {hand.descriptor.root_link}]" if hand.descriptor.root_link else "")
+    )
+    print(
+        f"  kind: {hand.kind}, side: {hand.side}, {hand.n} actuated joints"
+        + (
+            f", mimic: {', '.join(m.name + '<-' + m.leader for m in hand.source.mimic)}"
+            if hand.source.mimic
+            else ""
+        )
+    )
+    rows = []
+    for info, a_row in zip(hand.joints(), hand.projection):
+        rows.append(
+            [
+                info.name,
+                info.tag,
+                info.kind,
+                f"{info.lower:.4f}",
+                f"{info.upper:.4f}",
+                f"{info.origin:.4f}",
+                *(f"{v:+.4f}" for v in a_row),
+            ]
+        )
+    print(format_table(rows, ["joint", "tag", "type", "lower", "upper", "origin", *AXES]))
+    print(
+        "  delta: "
+        + ", ".join(f"{a} {d:.6g}" for a, d in zip(AXES, hand.delta))
+        + (
+            "  (calibrated)"
+            if hand.calibration is not None
+            else f"  (from {hand.descriptor.delta.source})"
+        )
+    )
+    print(
+        f"  palm frame: {hand.palm_frame}; fingertips: "
+        + ", ".join(f"{k}={v}" for k, v in hand.fingertip_frames.items())
+    )
+    return 0
+
+
+def _pairs(items: list[str], option: str) -> dict[str, str]:
+    out: dict[str, str] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key or not value:
+            raise RegistryError(f"{option} {item!r}: expected KEY=VALUE")
+        out[key.strip()] = value.strip()
+    return out
+
+
+def run_add(args: argparse.Namespace) -> int:
+    """Write a descriptor for a new hand."""
+    from retarget.registry import add_robot
+
+    origin: dict[str, float] = {}
+    for key, value in _pairs(args.origin, "--origin").items():
+        try:
+            origin[key] = float(value)
+        except ValueError:
+            raise RegistryError(f"--origin {key}={value}: not a number") from None
+    path = add_robot(
+        args.urdf,
+        args.name,
+        _pairs(args.tag, "--tag"),
+        root_link=args.root,
+        side=args.side,
+        description=args.description,
+        origin=origin,
+        palm=args.palm,
+        fingertips=_pairs(args.tip, "--tip"),
+        registry=args.registry,
+        force=args.force,
+    )
+    print(f"added hand {args.name!r}: {path}")
+    return 0
+
+
+def run_import_xml(args: argparse.Namespace) -> int:
+    """Import an XML hand model."""
+    from retarget.xml_import import import_xml
+
+    path = import_xml(
+        args.xml,
+        urdf=args.urdf,
+        name=args.name,
+        degrees=args.degrees,
+        registry=args.registry,
+        force=args.force,
+    )
+    from retarget.api import load_hand
+
+    hand = load_hand(path.stem, [path.parent, *(args.registry or [])])
+    print(f"imported hand {hand.name!r} ({hand.n} joints; {hand.tags_summary()}): {path}")
+    print("  delta: " + ", ".join(f"{a} {d:.6g}" for a, d in zip(AXES, np.asarray(hand.delta))))
+    return 0

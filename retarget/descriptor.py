@@ -1,0 +1,391 @@
+"""The hand descriptor: what a URDF cannot say about a hand, loaded strictly from TOML.
+
+A descriptor names the URDF (and optionally the root link of the hand's sub-tree inside a
+larger robot), tags every actuated joint with a subspace axis, gives the origin pose, says how
+delta is obtained, and names the palm and fingertip frames. Joint names, order, limits and axes
+come from the URDF (see :mod:`retarget.hand`, which checks the descriptor against it).
+
+Units: radians for revolute joints, metres for prismatic joints and frame offsets; ``rpy`` is
+roll-pitch-yaw in radians with the URDF convention R = Rz(yaw) Ry(pitch) Rx(roll).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from retarget.errors import DescriptorError, choice_list, close_matches
+from retarget.subspace import TAGS
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+SIDES = ("right", "left", "none")
+KINDS = ("hand", "arm")
+DELTA_SOURCES = ("limits", "poses", "explicit")
+HUMAN_FINGERS = ("thumb", "index", "middle", "ring", "pinkie")
+
+_TOP_KEYS = (
+    "name",
+    "description",
+    "urdf",
+    "root_link",
+    "side",
+    "kind",
+    "joints",
+    "origin",
+    "delta",
+    "frames",
+    "fingertip",
+    "mount",
+    "velocity_limits",
+)
+
+
+@dataclass(frozen=True)
+class FrameSpec:
+    """A frame of the hand: an existing URDF frame (``parent`` is None) or one added at an
+    offset ``xyz`` [m], ``rpy`` [rad] from the link ``parent``."""
+
+    name: str
+    parent: str | None = None
+    xyz: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    @property
+    def added(self) -> bool:
+        """True when the descriptor adds this frame (it is not in the URDF)."""
+        return self.parent is not None
+
+
+@dataclass(frozen=True)
+class DeltaSpec:
+    """How delta is obtained: from the joint ``limits``, calibration ``poses`` (a CSV file of
+    named poses), or ``explicit`` values (spread, size, curl)."""
+
+    source: str = "limits"
+    poses: Path | None = None
+    values: tuple[float, float, float] | None = None
+
+
+@dataclass(frozen=True)
+class FingertipSpec:
+    """Fingertip mapping settings: human finger -> this hand's fingertip key, the scale from
+    human to robot fingertip positions, and an optional extra rotation (rpy, rad) from the human
+    hand frame into this hand's palm frame (identity when the hand follows the convention)."""
+
+    map: Mapping[str, str]
+    scale: float = 1.5
+    rotation_rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True)
+class Mount:
+    """Transform from the arm's flange frame (UR5 ``tool0``) to the hand's root link."""
+
+    xyz: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True)
+class HandDescriptor:
+    """Everything a descriptor file says about one hand. Construct with :func:`parse_descriptor`
+    or :func:`load_descriptor`; URDF-dependent checks happen in :class:`retarget.hand.Hand`."""
+
+    name: str
+    urdf: str
+    joints: Mapping[str, str]
+    description: str = ""
+    root_link: str | None = None
+    side: str = "right"
+    kind: str = "hand"
+    origin: Mapping[str, float] = field(default_factory=dict)
+    delta: DeltaSpec = field(default_factory=DeltaSpec)
+    palm: FrameSpec | None = None
+    fingertips: Mapping[str, FrameSpec] = field(default_factory=dict)
+    fingertip: FingertipSpec | None = None
+    mount: Mount = field(default_factory=Mount)
+    velocity_limits: Mapping[str, float] = field(default_factory=dict)
+    source: Path | None = None
+
+    @property
+    def folder(self) -> Path:
+        """The folder relative paths in the descriptor are resolved against."""
+        return self.source.parent if self.source is not None else Path.cwd()
+
+
+def _fail(hand: str, where: str, message: str) -> DescriptorError:
+    return DescriptorError(f"hand {hand!r}: field {where!r}: {message}")
+
+
+def _check_keys(hand: str, where: str, table: Mapping[str, Any], allowed: tuple[str, ...]) -> None:
+    for key in table:
+        if key not in allowed:
+            raise _fail(
+                hand,
+                f"{where}.{key}" if where else key,
+                f"unknown field{close_matches(key, allowed)}; valid fields: {', '.join(allowed)}",
+            )
+
+
+def _string(hand: str, where: str, value: Any) -> str:
+    if not isinstance(value, str) or not value:
+        raise _fail(hand, where, f"expected a non-empty string, got {value!r}")
+    return value
+
+
+def _number(hand: str, where: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise _fail(hand, where, f"expected a finite number, got {value!r}")
+    return float(value)
+
+
+def _triple(hand: str, where: str, value: Any) -> tuple[float, float, float]:
+    if not isinstance(value, (list, tuple)) or len(value) != 3:
+        raise _fail(hand, where, f"expected a list of 3 numbers, got {value!r}")
+    x, y, z = (_number(hand, f"{where}[{i}]", v) for i, v in enumerate(value))
+    return (x, y, z)
+
+
+def _table(hand: str, where: str, value: Any) -> Mapping[str, Any]:
+    if not isinstance(value, Mapping):
+        raise _fail(hand, where, f"expected a table, got {value!r}")
+    return value
+
+
+def _choice(hand: str, where: str, value: Any, choices: tuple[str, ...]) -> str:
+    text = _string(hand, where, value)
+    if text not in choices:
+        raise _fail(
+            hand,
+            where,
+            f"{text!r} is not valid{close_matches(text, choices)}; "
+            f"valid choices: {', '.join(choices)}",
+        )
+    return text
+
+
+def _frame(hand: str, where: str, name: str, value: Any) -> FrameSpec:
+    if isinstance(value, str):
+        return FrameSpec(name=_string(hand, where, value))
+    table = _table(hand, where, value)
+    _check_keys(hand, where, table, ("parent", "xyz", "rpy", "name"))
+    if "parent" not in table:
+        raise _fail(hand, where, "an added frame needs 'parent' (a link of the URDF)")
+    return FrameSpec(
+        name=_string(hand, f"{where}.name", table.get("name", name)),
+        parent=_string(hand, f"{where}.parent", table["parent"]),
+        xyz=_triple(hand, f"{where}.xyz", table.get("xyz", [0.0, 0.0, 0.0])),
+        rpy=_triple(hand, f"{where}.rpy", table.get("rpy", [0.0, 0.0, 0.0])),
+    )
+
+
+def _delta(hand: str, value: Any, folder: Path) -> DeltaSpec:
+    table = _table(hand, "delta", value)
+    _check_keys(hand, "delta", table, ("from", "poses", "values"))
+    source = _choice(hand, "delta.from", table.get("from", "limits"), DELTA_SOURCES)
+    if source == "poses":
+        if "poses" not in table:
+            raise _fail(hand, "delta.poses", "delta from 'poses' needs a poses file (CSV)")
+        path = Path(_string(hand, "delta.poses", table["poses"]))
+        path = path if path.is_absolute() else folder / path
+        if not path.is_file():
+            raise _fail(hand, "delta.poses", f"file not found: {path}")
+        return DeltaSpec(source=source, poses=path)
+    if source == "explicit":
+        if "values" not in table:
+            raise _fail(hand, "delta.values", "explicit delta needs values = [spread, size, curl]")
+        values = _triple(hand, "delta.values", table["values"])
+        if any(v < 0 for v in values):
+            raise _fail(hand, "delta.values", f"delta values must be >= 0, got {list(values)}")
+        return DeltaSpec(source=source, values=values)
+    return DeltaSpec(source=source)
+
+
+def parse_descriptor(data: Mapping[str, Any], source: Path | None = None) -> HandDescriptor:
+    """Validate a descriptor table (as read from TOML) into a :class:`HandDescriptor`.
+
+    Unknown keys, unknown tags, wrong types and missing required fields raise
+    :class:`~retarget.errors.DescriptorError` naming the hand, the field and the valid choices.
+    The input mapping is not modified.
+    """
+    label = source.stem if source is not None else "?"
+    name = data.get("name", label)
+    hand = name if isinstance(name, str) else label
+    _check_keys(hand, "", data, _TOP_KEYS)
+    name = _string(hand, "name", data.get("name"))
+    folder = source.parent if source is not None else Path.cwd()
+    if "urdf" not in data:
+        raise _fail(
+            hand,
+            "urdf",
+            "missing: give the URDF ('retarget:FILE', 'example-robot-data:PATH' or a path)",
+        )
+    joints_table = _table(hand, "joints", data.get("joints", {}))
+    joints: dict[str, str] = {}
+    for joint, tag in joints_table.items():
+        joints[joint] = _choice(hand, f"joints.{joint}", tag, TAGS)
+    origin = {
+        joint: _number(hand, f"origin.{joint}", value)
+        for joint, value in _table(hand, "origin", data.get("origin", {})).items()
+    }
+    frames = _table(hand, "frames", data.get("frames", {}))
+    _check_keys(hand, "frames", frames, ("palm", "fingertips"))
+    palm = _frame(hand, "frames.palm", "palm", frames["palm"]) if "palm" in frames else None
+    fingertips = {
+        key: _frame(hand, f"frames.fingertips.{key}", f"{key}_tip", value)
+        for key, value in _table(hand, "frames.fingertips", frames.get("fingertips", {})).items()
+    }
+    fingertip = None
+    if "fingertip" in data:
+        table = _table(hand, "fingertip", data["fingertip"])
+        _check_keys(hand, "fingertip", table, ("map", "scale", "rotation_rpy"))
+        correspondence = {
+            _choice(hand, "fingertip.map", human, HUMAN_FINGERS): _choice(
+                hand, f"fingertip.map.{human}", robot, tuple(fingertips) or ("(none defined)",)
+            )
+            for human, robot in _table(hand, "fingertip.map", table.get("map", {})).items()
+        }
+        scale = _number(hand, "fingertip.scale", table.get("scale", 1.5))
+        if scale <= 0:
+            raise _fail(hand, "fingertip.scale", f"must be > 0, got {scale}")
+        fingertip = FingertipSpec(
+            map=correspondence,
+            scale=scale,
+            rotation_rpy=_triple(
+                hand, "fingertip.rotation_rpy", table.get("rotation_rpy", [0.0, 0.0, 0.0])
+            ),
+        )
+    mount_table = _table(hand, "mount", data.get("mount", {}))
+    _check_keys(hand, "mount", mount_table, ("xyz", "rpy"))
+    mount = Mount(
+        xyz=_triple(hand, "mount.xyz", mount_table.get("xyz", [0.0, 0.0, 0.0])),
+        rpy=_triple(hand, "mount.rpy", mount_table.get("rpy", [0.0, 0.0, 0.0])),
+    )
+    velocity = {
+        joint: _number(hand, f"velocity_limits.{joint}", value)
+        for joint, value in _table(hand, "velocity_limits", data.get("velocity_limits", {})).items()
+    }
+    for joint, value in velocity.items():
+        if value <= 0:
+            raise _fail(hand, f"velocity_limits.{joint}", f"must be > 0, got {value}")
+    root = data.get("root_link")
+    return HandDescriptor(
+        name=name,
+        urdf=_string(hand, "urdf", data["urdf"]),
+        joints=joints,
+        description=str(data.get("description", "")),
+        root_link=_string(hand, "root_link", root) if root is not None else None,
+        side=_choice(hand, "side", data.get("side", "right"), SIDES),
+        kind=_choice(hand, "kind", data.get("kind", "hand"), KINDS),
+        origin=origin,
+        delta=_delta(hand, data.get("delta", {}), folder),
+        palm=palm,
+        fingertips=fingertips,
+        fingertip=fingertip,
+        mount=mount,
+        velocity_limits=velocity,
+        source=source,
+    )
+
+
+def load_descriptor(path: Path) -> HandDescriptor:
+    """Read and validate a descriptor TOML file."""
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError as exc:
+        raise DescriptorError(f"descriptor file not found: {path}") from exc
+    except tomllib.TOMLDecodeError as exc:
+        raise DescriptorError(f"descriptor {path}: not valid TOML: {exc}") from exc
+    return parse_descriptor(data, source=path)
+
+
+def _toml_value(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (int, float)):
+        return repr(float(value)) if isinstance(value, float) else str(value)
+    if isinstance(value, str):
+        escaped = value.replace("\\", "\\\\").replace('"', '\\"')
+        return f'"{escaped}"'
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    if isinstance(value, Mapping):
+        return (
+            "{ " + ", ".join(f"{_toml_key(k)} = {_toml_value(v)}" for k, v in value.items()) + " }"
+        )
+    raise TypeError(f"cannot write {value!r} to TOML")
+
+
+def _toml_key(key: str) -> str:
+    bare = key.replace("_", "").replace("-", "").isalnum()
+    return key if bare else _toml_value(key)
+
+
+def _frame_value(spec: FrameSpec) -> Any:
+    if not spec.added:
+        return spec.name
+    return {"name": spec.name, "parent": spec.parent, "xyz": list(spec.xyz), "rpy": list(spec.rpy)}
+
+
+def descriptor_to_toml(descriptor: HandDescriptor) -> str:
+    """Serialise a descriptor to TOML text that :func:`parse_descriptor` reads back equal."""
+    lines = [
+        f"name = {_toml_value(descriptor.name)}",
+        f"description = {_toml_value(descriptor.description)}",
+        f"urdf = {_toml_value(descriptor.urdf)}",
+    ]
+    if descriptor.root_link is not None:
+        lines.append(f"root_link = {_toml_value(descriptor.root_link)}")
+    lines += [f"side = {_toml_value(descriptor.side)}", f"kind = {_toml_value(descriptor.kind)}"]
+    lines += ["", "[joints]"] + [
+        f"{_toml_key(j)} = {_toml_value(t)}" for j, t in descriptor.joints.items()
+    ]
+    lines += ["", "[origin]"] + [
+        f"{_toml_key(j)} = {_toml_value(v)}" for j, v in descriptor.origin.items()
+    ]
+    lines += ["", "[delta]", f"from = {_toml_value(descriptor.delta.source)}"]
+    if descriptor.delta.poses is not None:
+        lines.append(f"poses = {_toml_value(str(descriptor.delta.poses))}")
+    if descriptor.delta.values is not None:
+        lines.append(f"values = {_toml_value(list(descriptor.delta.values))}")
+    lines += ["", "[frames]"]
+    if descriptor.palm is not None:
+        lines.append(f"palm = {_toml_value(_frame_value(descriptor.palm))}")
+    if descriptor.fingertips:
+        lines += ["", "[frames.fingertips]"] + [
+            f"{_toml_key(k)} = {_toml_value(_frame_value(v))}"
+            for k, v in descriptor.fingertips.items()
+        ]
+    if descriptor.fingertip is not None:
+        spec = descriptor.fingertip
+        lines += [
+            "",
+            "[fingertip]",
+            f"map = {_toml_value(dict(spec.map))}",
+            f"scale = {_toml_value(spec.scale)}",
+            f"rotation_rpy = {_toml_value(list(spec.rotation_rpy))}",
+        ]
+    if descriptor.mount != Mount():
+        lines += [
+            "",
+            "[mount]",
+            f"xyz = {_toml_value(list(descriptor.mount.xyz))}",
+            f"rpy = {_toml_value(list(descriptor.mount.rpy))}",
+        ]
+    if descriptor.velocity_limits:
+        lines += ["", "[velocity_limits]"] + [
+            f"{_toml_key(j)} = {_toml_value(v)}" for j, v in descriptor.velocity_limits.items()
+        ]
+    return "\n".join(lines) + "\n"
+
+
+def valid_fields() -> str:
+    """The descriptor's top-level fields, for help texts."""
+    return choice_list(_TOP_KEYS)

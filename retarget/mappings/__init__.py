@@ -1,0 +1,26 @@
+"""Master -> slave mappings behind one interface (:class:`retarget.mappings.base.Mapping`).
+
+:data:`METHODS` names every method and the class that implements it (imported on use).
+"""
+
+from __future__ import annotations
+
+import importlib
+
+from retarget.errors import MappingError, close_matches
+
+METHODS: dict[str, str] = {
+    "subspace": "retarget.mappings.subspace:SubspaceMapping",
+}
+
+
+def mapping_class(method: str) -> type:
+    """The :class:`~retarget.mappings.base.Mapping` subclass implementing ``method``."""
+    if method not in METHODS:
+        raise MappingError(
+            f"unknown method {method!r}{close_matches(method, METHODS)}; methods: "
+            f"{', '.join(METHODS)}"
+        )
+    module, _, name = METHODS[method].partition(":")
+    cls: type = getattr(importlib.import_module(module), name)
+    return cls

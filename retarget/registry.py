@@ -1,0 +1,222 @@
+"""The hand registry: descriptor folders, looked up by hand name.
+
+Folders are searched in this order, the first holding ``NAME.toml`` wins:
+
+1. folders given explicitly (``--registry DIR`` on the command line, ``registry=`` in Python);
+2. the folders of the ``RETARGET_REGISTRY`` environment variable (separated by ``os.pathsep``);
+3. the per-user folder (``$XDG_DATA_HOME/retarget/robots``, default ``~/.local/share/retarget/robots``);
+4. the descriptors packaged with retarget (never written to).
+
+``retarget add`` writes into the first of 1-3 (the per-user folder when none is given).
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from retarget.descriptor import HandDescriptor, descriptor_to_toml, load_descriptor
+from retarget.errors import RegistryError, UnknownHandError, choice_list, close_matches
+from retarget.recording import atomic_path
+from retarget.resources import robots_dir
+from retarget.subspace import AXES, TAGS
+
+RegistryArg = str | Path | Sequence[str | Path] | None
+
+
+def user_registry_dir() -> Path:
+    """The per-user registry folder (may not exist yet)."""
+    base = os.environ.get("XDG_DATA_HOME") or str(Path.home() / ".local" / "share")
+    return Path(base) / "retarget" / "robots"
+
+
+def _as_paths(registry: RegistryArg) -> list[Path]:
+    if registry is None:
+        return []
+    if isinstance(registry, (str, Path)):
+        return [Path(registry)]
+    return [Path(p) for p in registry]
+
+
+def registry_folders(registry: RegistryArg = None) -> list[Path]:
+    """Every folder searched for descriptors, in precedence order (see the module docstring)."""
+    folders = _as_paths(registry)
+    env = os.environ.get("RETARGET_REGISTRY", "")
+    folders += [Path(p) for p in env.split(os.pathsep) if p]
+    folders.append(user_registry_dir())
+    folders.append(robots_dir())
+    unique: list[Path] = []
+    for folder in folders:
+        if folder not in unique:
+            unique.append(folder)
+    return unique
+
+
+def writable_folder(registry: RegistryArg = None) -> Path:
+    """The folder ``add`` writes to: the first explicit or environment folder, else the user's."""
+    folders = _as_paths(registry)
+    env = os.environ.get("RETARGET_REGISTRY", "")
+    folders += [Path(p) for p in env.split(os.pathsep) if p]
+    return folders[0] if folders else user_registry_dir()
+
+
+def descriptor_paths(registry: RegistryArg = None) -> dict[str, Path]:
+    """Hand name -> descriptor file, the first folder winning for names found twice."""
+    found: dict[str, Path] = {}
+    for folder in registry_folders(registry):
+        if not folder.is_dir():
+            continue
+        for path in sorted(folder.glob("*.toml")):
+            found.setdefault(path.stem, path)
+    return found
+
+
+def hand_names(registry: RegistryArg = None) -> list[str]:
+    """All registered hand names, sorted."""
+    return sorted(descriptor_paths(registry))
+
+
+def find_descriptor(name: str, registry: RegistryArg = None) -> HandDescriptor:
+    """The descriptor registered as ``name``; :class:`UnknownHandError` suggests close names."""
+    paths = descriptor_paths(registry)
+    if name not in paths:
+        raise UnknownHandError(
+            f"unknown hand {name!r}{close_matches(name, paths)}; registered hands: "
+            f"{choice_list(sorted(paths))} (add one with: retarget add PATH.urdf --name NAME "
+            "--tag JOINT=TAG ...)"
+        )
+    descriptor = load_descriptor(paths[name])
+    if descriptor.name != name:
+        raise RegistryError(
+            f"{paths[name]}: the file is named {name!r} but its name field says "
+            f"{descriptor.name!r}; make them equal"
+        )
+    return descriptor
+
+
+@dataclass(frozen=True)
+class HandSummary:
+    """One row of ``retarget list``: read from the descriptor and the URDF text only."""
+
+    name: str
+    dof: int
+    kind: str
+    side: str
+    source: str
+    tags: str
+    description: str
+    path: Path
+
+
+def summarize(descriptor: HandDescriptor) -> HandSummary:
+    """A :class:`HandSummary` without building the Pinocchio model (fast)."""
+    from retarget.urdf_tree import process_urdf
+
+    source = process_urdf(descriptor)
+    counts = dict.fromkeys((*AXES, "none"), 0)
+    for tag in descriptor.joints.values():
+        counts[tag.lstrip("-")] += 1
+    origin = descriptor.urdf
+    if descriptor.root_link:
+        origin += f" [{descriptor.root_link}]"
+    return HandSummary(
+        name=descriptor.name,
+        dof=len(source.actuated_joints),
+        kind=descriptor.kind,
+        side=descriptor.side,
+        source=origin,
+        tags=", ".join(f"{k} {v}" for k, v in counts.items() if v),
+        description=descriptor.description,
+        path=descriptor.source or Path(),
+    )
+
+
+def add_robot(
+    urdf: str | Path,
+    name: str,
+    tags: Mapping[str, str],
+    *,
+    root_link: str | None = None,
+    side: str = "right",
+    description: str = "",
+    origin: Mapping[str, float] | None = None,
+    palm: str | None = None,
+    fingertips: Mapping[str, str] | None = None,
+    registry: RegistryArg = None,
+    force: bool = False,
+) -> Path:
+    """Write a descriptor for a new hand into a user registry folder and return its path.
+
+    The descriptor is checked by building the hand (Pinocchio) before anything is written.
+    ``tags`` maps every actuated joint to one of :data:`retarget.subspace.TAGS`; ``palm`` and
+    ``fingertips`` name existing URDF frames. An existing name needs ``force=True``.
+    """
+    from retarget.descriptor import parse_descriptor
+    from retarget.hand import Hand
+
+    if not name or not name.replace("_", "").replace("-", "").isalnum():
+        raise RegistryError(f"invalid hand name {name!r}: use letters, digits, '_' and '-' only")
+    urdf_path = Path(urdf).expanduser().resolve()
+    if not urdf_path.is_file():
+        raise RegistryError(f"URDF file not found: {urdf_path}")
+    for joint, tag in tags.items():
+        if tag not in TAGS:
+            raise RegistryError(
+                f"--tag {joint}={tag}: unknown tag {tag!r}{close_matches(tag, TAGS)}; "
+                f"valid tags: {', '.join(TAGS)}"
+            )
+    existing = descriptor_paths(registry)
+    if name in existing and not force:
+        raise RegistryError(
+            f"hand {name!r} is already registered ({existing[name]}); pass --force "
+            "(force=True) to replace it"
+        )
+    folder = writable_folder(registry)
+    if folder.resolve() == robots_dir().resolve():
+        raise RegistryError("refusing to write into the packaged robots/ folder; give --registry")
+    data: dict[str, object] = {
+        "name": name,
+        "description": description or f"added from {urdf_path.name}",
+        "urdf": str(urdf_path),
+        "side": side,
+        "joints": dict(tags),
+        "origin": dict(origin or {}),
+    }
+    if root_link:
+        data["root_link"] = root_link
+    frames: dict[str, object] = {}
+    if palm:
+        frames["palm"] = palm
+    if fingertips:
+        frames["fingertips"] = dict(fingertips)
+    data["frames"] = frames
+    path = folder / f"{name}.toml"
+    descriptor = parse_descriptor(data, source=path)
+    Hand(descriptor)  # full validation against the URDF before writing
+    text = descriptor_to_toml(descriptor)
+    with atomic_path(path) as tmp:
+        tmp.write_text(text, encoding="utf-8")
+    clear_cache()
+    return path
+
+
+_CACHE: dict[tuple[Path, float, str], object] = {}
+
+
+def clear_cache() -> None:
+    """Forget hands loaded so far (after a descriptor changed on disk)."""
+    _CACHE.clear()
+
+
+def cached_hand(descriptor: HandDescriptor) -> object:
+    """One :class:`retarget.hand.Hand` per descriptor file version and process."""
+    from retarget.hand import Hand
+
+    path = descriptor.source or Path(descriptor.name)
+    stamp = path.stat().st_mtime if path.exists() else 0.0
+    key = (path, stamp, descriptor.name)
+    if key not in _CACHE:
+        _CACHE[key] = Hand(descriptor)
+    return _CACHE[key]
