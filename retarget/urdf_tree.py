@@ -227,8 +227,8 @@ def process_urdf(descriptor: HandDescriptor, extra_frames: Iterable[FrameSpec] =
                     offset=_float_attr(element, "offset", 0.0),
                 )
             )
-            # Pinocchio is given every joint as independent; the Hand fills in followers.
-            joint.remove(element)
+            # Pinocchio (mimic=False) loads the follower as an independent joint and the Hand
+            # fills it in from its leader; MuJoCo compiles the tag into an equality constraint.
     return UrdfSource(
         path=path,
         package_dirs=packages,
