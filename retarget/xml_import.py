@@ -9,7 +9,7 @@ be degrees or radians (the file does not say: pass ``degrees=True`` to convert).
 The signs of the entries become joint tags (their magnitudes are re-normalised by
 :func:`retarget.subspace.projection_matrix`). With a URDF, joint names, limits and kinematics
 come from it; without one, a joints-only URDF (every joint a revolute joint on one base link,
-no geometry) is generated from the XML's limits, so the hand can be mapped but has no frames.
+no geometry) is generated from the XML's limits as a serial chain (keeping the joint order), so the hand can be mapped but has no frames.
 """
 
 from __future__ import annotations
@@ -138,17 +138,20 @@ def _safe_name(text: str) -> str:
 
 
 def _joints_only_urdf(name: str, joints: list[str], lower: list[float], upper: list[float]) -> str:
+    # A serial chain keeps the XML's joint order (Pinocchio sorts sibling joints by name).
     lines = [f'<robot name="{name}">', '  <link name="base_link"/>']
+    parent = "base_link"
     for j, lo, hi in zip(joints, lower, upper):
         lines += [
             f'  <link name="{j}_link"/>',
             f'  <joint name="{j}" type="revolute">',
-            '    <parent link="base_link"/>',
+            f'    <parent link="{parent}"/>',
             f'    <child link="{j}_link"/>',
             '    <axis xyz="0 0 1"/>',
             f'    <limit lower="{lo!r}" upper="{hi!r}" effort="1" velocity="1"/>',
             "  </joint>",
         ]
+        parent = f"{j}_link"
     lines.append("</robot>")
     return "\n".join(lines) + "\n"
 
