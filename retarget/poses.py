@@ -1,0 +1,245 @@
+"""Wrist-pose streams: CSV files of timed rigid poses (a tracker on the back of the hand).
+
+CSV layout: a header row ``time,x,y,z,qx,qy,qz,qw`` (any column order; lines starting with
+``#`` are comments), then one pose per row: ``time`` in seconds (non-decreasing), the position
+``x, y, z`` in metres and the orientation as a unit quaternion in the order **x, y, z, w**
+(scalar last, as Pinocchio and ROS write it), all in the tracker's frame. Each row is the
+transform ``T_tracker_wrist`` from the tracked body to the tracker's frame.
+
+Quaternions within :data:`QUAT_NORM_TOLERANCE` of unit length are normalised; a zero or
+clearly non-unit quaternion is an error naming its line. Writes are atomic.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from retarget.errors import InputError, close_matches
+from retarget.recording import atomic_path
+
+FloatArray = NDArray[np.float64]
+
+COLUMNS: tuple[str, ...] = ("time", "x", "y", "z", "qx", "qy", "qz", "qw")
+QUAT_NORM_TOLERANCE = 1e-2
+HEADER_COMMENT = (
+    "# wrist poses: time [s]; position x, y, z [m]; orientation quaternion qx, qy, qz, qw "
+    "(order x, y, z, w; scalar last); tracker frame"
+)
+
+
+class PoseFileError(InputError):
+    """A wrist-pose file cannot be read: missing columns, bad numbers, NaN, bad quaternions."""
+
+
+@dataclass(frozen=True)
+class PoseStream:
+    """Timed wrist poses: ``time`` (T,) [s], ``position`` (T, 3) [m] and ``quat_xyzw`` (T, 4)
+    unit quaternions (x, y, z, w), each the transform from the tracked body to the tracker
+    frame."""
+
+    time: FloatArray
+    position: FloatArray
+    quat_xyzw: FloatArray
+    source: str = "<memory>"
+
+    def __len__(self) -> int:
+        return int(self.time.shape[0])
+
+    def matrices(self) -> FloatArray:
+        """The poses as homogeneous transforms ``T_tracker_wrist``, (T, 4, 4)."""
+        out = np.zeros((len(self), 4, 4))
+        out[:, :3, :3] = quat_to_matrix(self.quat_xyzw)
+        out[:, :3, 3] = self.position
+        out[:, 3, 3] = 1.0
+        return out
+
+    @classmethod
+    def from_matrices(
+        cls, time: ArrayLike, matrices: ArrayLike, source: str = "<memory>"
+    ) -> PoseStream:
+        """A stream from (T,) times [s] and (T, 4, 4) transforms."""
+        mats = np.asarray(matrices, dtype=float)
+        return cls(
+            time=np.asarray(time, dtype=float),
+            position=mats[:, :3, 3].copy(),
+            quat_xyzw=matrix_to_quat(mats[:, :3, :3]),
+            source=source,
+        )
+
+
+def quat_to_matrix(quat_xyzw: ArrayLike) -> FloatArray:
+    """Rotation matrices (..., 3, 3) from unit quaternions (..., 4) in the order x, y, z, w."""
+    q = np.asarray(quat_xyzw, dtype=float)
+    x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    out = np.empty((*q.shape[:-1], 3, 3))
+    out[..., 0, 0] = 1 - 2 * (y * y + z * z)
+    out[..., 0, 1] = 2 * (x * y - z * w)
+    out[..., 0, 2] = 2 * (x * z + y * w)
+    out[..., 1, 0] = 2 * (x * y + z * w)
+    out[..., 1, 1] = 1 - 2 * (x * x + z * z)
+    out[..., 1, 2] = 2 * (y * z - x * w)
+    out[..., 2, 0] = 2 * (x * z - y * w)
+    out[..., 2, 1] = 2 * (y * z + x * w)
+    out[..., 2, 2] = 1 - 2 * (x * x + y * y)
+    return out
+
+
+def matrix_to_quat(rotation: ArrayLike) -> FloatArray:
+    """Unit quaternions (..., 4), order x, y, z, w with w >= 0, from rotation matrices
+    (..., 3, 3) (Shepperd's method: the largest of w, x, y, z is computed first)."""
+    r = np.asarray(rotation, dtype=float)
+    flat = r.reshape(-1, 3, 3)
+    out = np.empty((flat.shape[0], 4))
+    for k, m in enumerate(flat):
+        trace = m[0, 0] + m[1, 1] + m[2, 2]
+        diag = (trace, m[0, 0], m[1, 1], m[2, 2])
+        i = int(np.argmax(diag))
+        if i == 0:
+            s = 2.0 * math.sqrt(max(1.0 + trace, 0.0))
+            q = (
+                (m[2, 1] - m[1, 2]) / s,
+                (m[0, 2] - m[2, 0]) / s,
+                (m[1, 0] - m[0, 1]) / s,
+                s / 4,
+            )
+        elif i == 1:
+            s = 2.0 * math.sqrt(max(1.0 + m[0, 0] - m[1, 1] - m[2, 2], 0.0))
+            q = (
+                s / 4,
+                (m[0, 1] + m[1, 0]) / s,
+                (m[0, 2] + m[2, 0]) / s,
+                (m[2, 1] - m[1, 2]) / s,
+            )
+        elif i == 2:
+            s = 2.0 * math.sqrt(max(1.0 - m[0, 0] + m[1, 1] - m[2, 2], 0.0))
+            q = (
+                (m[0, 1] + m[1, 0]) / s,
+                s / 4,
+                (m[1, 2] + m[2, 1]) / s,
+                (m[0, 2] - m[2, 0]) / s,
+            )
+        else:
+            s = 2.0 * math.sqrt(max(1.0 - m[0, 0] - m[1, 1] + m[2, 2], 0.0))
+            q = (
+                (m[0, 2] + m[2, 0]) / s,
+                (m[1, 2] + m[2, 1]) / s,
+                s / 4,
+                (m[1, 0] - m[0, 1]) / s,
+            )
+        quat = np.array(q)
+        quat /= np.linalg.norm(quat)
+        out[k] = quat if quat[3] >= 0 else -quat
+    return out.reshape(*r.shape[:-2], 4)
+
+
+def _number(text: str, source: str, line: int, column: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise PoseFileError(
+            f"{source}: line {line}, column {column!r}: {text!r} is not a number"
+        ) from None
+    if not math.isfinite(value):
+        raise PoseFileError(
+            f"{source}: line {line}, column {column!r}: value {text!r} is not finite; every "
+            "value must be a finite number (seconds, metres, quaternion components)"
+        )
+    return value
+
+
+def read_poses(path: str | Path, tolerance: float = QUAT_NORM_TOLERANCE) -> PoseStream:
+    """Read a wrist-pose CSV (layout in the module docstring).
+
+    Raises :class:`PoseFileError` naming the file, line and column for: a missing file, missing
+    or unknown columns, a row of the wrong length, a value that is not a finite number, a
+    quaternion whose norm is zero or differs from 1 by more than ``tolerance`` (those within
+    it are normalised), or time going backwards.
+    """
+    path = Path(path)
+    source = str(path)
+    try:
+        with path.open(newline="", encoding="utf-8") as handle:
+            numbered = [
+                (n, row)
+                for n, row in enumerate(csv.reader(handle), start=1)
+                if row and any(c.strip() for c in row) and not row[0].lstrip().startswith("#")
+            ]
+    except FileNotFoundError:
+        raise PoseFileError(f"{source}: file not found") from None
+    except (UnicodeDecodeError, IsADirectoryError):
+        raise PoseFileError(f"{source}: not a text CSV file") from None
+    expected = ", ".join(COLUMNS)
+    if not numbered:
+        raise PoseFileError(f"{source}: empty file; expected a header row: {expected}")
+    header_line, header_row = numbered[0]
+    header = [h.strip() for h in header_row]
+    unknown = [h for h in header if h not in COLUMNS]
+    if unknown:
+        hints = "".join(close_matches(u, COLUMNS) for u in unknown[:1])
+        raise PoseFileError(
+            f"{source}: line {header_line}: unknown column(s) {', '.join(map(repr, unknown))}"
+            f"{hints}; the header must name exactly: {expected} (quaternion order x, y, z, w)"
+        )
+    missing = [c for c in COLUMNS if c not in header]
+    if missing:
+        raise PoseFileError(
+            f"{source}: line {header_line}: missing column(s) {', '.join(missing)}; the header "
+            f"must name: {expected} (quaternion order x, y, z, w)"
+        )
+    if len(set(header)) != len(header):
+        dupes = sorted({h for h in header if header.count(h) > 1})
+        raise PoseFileError(f"{source}: line {header_line}: columns named twice: {dupes}")
+    rows = numbered[1:]
+    if not rows:
+        raise PoseFileError(f"{source}: no pose rows after the header")
+    order = [header.index(c) for c in COLUMNS]
+    values = np.empty((len(rows), len(COLUMNS)))
+    for r, (line, row) in enumerate(rows):
+        if len(row) != len(header):
+            raise PoseFileError(
+                f"{source}: line {line} has {len(row)} values, the header has {len(header)}"
+            )
+        for k, c in enumerate(order):
+            values[r, k] = _number(row[c].strip(), source, line, COLUMNS[k])
+    time, position, quat = values[:, 0], values[:, 1:4], values[:, 4:8]
+    norms = np.linalg.norm(quat, axis=1)
+    bad = np.abs(norms - 1.0) > tolerance
+    if bad.any():
+        r = int(np.argmax(bad))
+        kind = "zero" if norms[r] < 1e-12 else f"not unit (norm {norms[r]:.6g})"
+        raise PoseFileError(
+            f"{source}: line {rows[r][0]}: quaternion (qx, qy, qz, qw) = "
+            f"{tuple(float(v) for v in quat[r])} is {kind}; a unit quaternion is expected "
+            f"(norms within {tolerance:g} of 1 are normalised)"
+        )
+    quat = quat / norms[:, None]
+    back = np.diff(time) < 0
+    if back.any():
+        r = int(np.argmax(back)) + 1
+        raise PoseFileError(
+            f"{source}: line {rows[r][0]}: time goes backwards ({time[r - 1]:.6g} -> "
+            f"{time[r]:.6g} s); times must be non-decreasing seconds"
+        )
+    return PoseStream(time=time, position=position, quat_xyzw=quat, source=source)
+
+
+def write_poses(path: str | Path, stream: PoseStream, comment: str = HEADER_COMMENT) -> None:
+    """Write a wrist-pose CSV atomically (a ``#`` comment line stating units and the quaternion
+    order, the header :data:`COLUMNS`, then full-precision rows)."""
+    path = Path(path)
+    if path.suffix.lower() != ".csv":
+        raise PoseFileError(f"{path}: wrist poses are written as .csv, got {path.suffix!r}")
+    with atomic_path(path) as tmp, tmp.open("w", newline="", encoding="utf-8") as handle:
+        if comment:
+            handle.write(comment.rstrip("\n") + "\n")
+        writer = csv.writer(handle, lineterminator="\n")
+        writer.writerow(COLUMNS)
+        data = np.column_stack([stream.time, stream.position, stream.quat_xyzw])
+        for row in data:
+            writer.writerow([repr(float(v)) for v in row])
