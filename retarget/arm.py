@@ -590,10 +590,10 @@ class ArmFollower:
         step_dt = self.dt if dt is None else float(dt)
         if not step_dt > 0:
             raise InputError(f"arm following: dt must be > 0 s, got {dt!r}")
-        target = self.target(T_tracker)
         if q_hand is not None:
             self.set_hand(q_hand)
             self.configuration.update()
+        target = self.target(T_tracker)
         mujoco.mju_mat2Quat(self._wxyz_xyz[:4], target[:3, :3].reshape(9))
         self._wxyz_xyz[4:] = target[:3, 3]
         self.frame_task.set_target(mink.SE3(wxyz_xyz=self._wxyz_xyz.copy()))

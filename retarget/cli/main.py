@@ -19,6 +19,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "retarget.cli.map",
     "retarget.cli.calibrate",
     "retarget.cli.demo",
+    "retarget.cli.follow",
 )
 
 

@@ -1,0 +1,207 @@
+"""``retarget follow``: an arm carrying a hand follows a recorded stream of wrist poses."""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from retarget.cli.common import add_command
+from retarget.mappings import METHODS
+
+FloatArray = NDArray[np.float64]
+
+
+def register(subparsers: Any) -> None:
+    """Add ``follow``."""
+    p = add_command(
+        subparsers,
+        "follow",
+        "make an arm carrying a hand follow a stream of wrist poses (mink IK)",
+        description=(
+            "Make an arm (the UR5) carrying a hand follow a stream of wrist poses with mink\n"
+            "(a frame task on the hand's palm, posture task, joint position and velocity limits).\n\n"
+            "POSES is CSV with the header time,x,y,z,qx,qy,qz,qw: seconds, metres, and the\n"
+            "orientation as a unit quaternion in the order x, y, z, w (scalar last), in the\n"
+            "tracker's frame; '#' lines are comments. By default the first pose is matched to the\n"
+            "robot's palm at its home pose and later poses move the palm by the tracker's motion\n"
+            "since then (translations times --scale); --calibration gives a fixed transform instead.\n"
+            "With --glove, a recording of the master hand's joints (default: human) is mapped onto\n"
+            "the mounted hand (--method) and played in step, by time (sample and hold) or frame by\n"
+            "frame. OUT (.csv or .npz) holds time, the arm's joint angles [rad] and, with --glove,\n"
+            "the hand's joints."
+        ),
+    )
+    p.add_argument("--arm", default="ur5", help="arm (default: ur5)")
+    p.add_argument("--hand", required=True, help="hand mounted on the arm's flange, or 'none'")
+    p.add_argument("--input", required=True, metavar="POSES", help="wrist poses (.csv)")
+    p.add_argument("--output", required=True, metavar="OUT", help="output (.csv or .npz)")
+    p.add_argument("--glove", metavar="FILE", help="master-hand recording (.csv or .npz)")
+    p.add_argument(
+        "--master", default="human", help="hand of the --glove recording (default: human)"
+    )
+    p.add_argument(
+        "--method", default="subspace", help=f"glove mapping method, one of: {', '.join(METHODS)}"
+    )
+    p.add_argument(
+        "--glove-calibration", metavar="FILE", help="operator calibration (JSON) for the glove"
+    )
+    p.add_argument(
+        "--calibration",
+        metavar="FILE",
+        help="fixed frame calibration (JSON: T_base_tracker, optional T_wrist_palm, each "
+        '{"xyz": [m], "quat_xyzw": [x, y, z, w]}) instead of the offset captured at the start',
+    )
+    p.add_argument("--scale", type=float, default=1.0, help="factor on tracker translations")
+    p.add_argument(
+        "--dt",
+        type=float,
+        default=None,
+        help="control period [s] (default: the median time step of POSES)",
+    )
+    p.add_argument(
+        "--errors",
+        metavar="FILE",
+        help="also write per-frame tracking errors and limit hits (.csv)",
+    )
+    p.set_defaults(run=run)
+
+
+def _hand_frames(args: argparse.Namespace, hand_name: str, pose_time: FloatArray) -> FloatArray:
+    """The glove recording mapped onto the mounted hand, one row per pose frame."""
+    from retarget.api import mapping
+    from retarget.errors import InputError
+    from retarget.recording import read_recording
+
+    m = mapping(
+        args.master,
+        hand_name,
+        method=args.method,
+        calibration=args.glove_calibration,
+        registry=args.registry,
+    )
+    recording = read_recording(args.glove)
+    q_hand = m.map(recording.for_hand(m.master)).q
+    if recording.time is None:
+        if len(recording) != len(pose_time):
+            raise InputError(
+                f"{args.glove}: {len(recording)} frames without a 'time' column, but "
+                f"{args.input} has {len(pose_time)} poses; give the same number of frames or a "
+                "time column (then the glove is sampled at the pose times)"
+            )
+        return np.asarray(q_hand)
+    index = np.searchsorted(recording.time, pose_time, side="right") - 1
+    return np.asarray(q_hand[np.clip(index, 0, len(recording) - 1)])
+
+
+def run(args: argparse.Namespace) -> int:
+    """Follow the poses, print the tracking summary, write the output atomically."""
+    from retarget.arm import ArmFollower, load_frame_calibration
+    from retarget.errors import InputError, RecordingError
+    from retarget.poses import read_poses
+    from retarget.recording import FORMATS, Recording, atomic_path, write_recording
+
+    output = Path(args.output)
+    if output.suffix.lower() not in FORMATS:
+        raise RecordingError(
+            f"{output}: unknown output format {output.suffix or '(no extension)'!r}; "
+            f"accepted: {', '.join(FORMATS)}"
+        )
+    errors_path = Path(args.errors) if args.errors else None
+    if errors_path is not None and errors_path.suffix.lower() != ".csv":
+        raise RecordingError(f"{errors_path}: --errors writes .csv, got {errors_path.suffix!r}")
+    if not (args.scale > 0 and np.isfinite(args.scale)):
+        raise InputError(f"--scale must be a positive number, got {args.scale}")
+    hand = None if args.hand.lower() == "none" else args.hand
+    if hand is None and args.glove:
+        raise InputError("--glove needs a hand on the arm (--hand NAME, not 'none')")
+    poses = read_poses(args.input)
+    steps = np.diff(poses.time)
+    dt = args.dt
+    if dt is None:
+        positive = steps[steps > 0]
+        dt = float(np.median(positive)) if positive.size else 0.01
+    if not (dt > 0 and np.isfinite(dt)):
+        raise InputError(f"--dt must be a positive number of seconds, got {dt}")
+    calibration = load_frame_calibration(args.calibration) if args.calibration else None
+    follower = ArmFollower(
+        args.arm, hand, dt, scale=args.scale, calibration=calibration, registry=args.registry
+    )
+    q_hand = _hand_frames(args, hand, poses.time) if hand is not None and args.glove else None
+
+    n = len(poses)
+    matrices = poses.matrices()
+    q_arm = np.empty((n, follower.arm.n))
+    position_error = np.empty(n)
+    angle_error = np.empty(n)
+    hits = np.empty(n, dtype=int)
+    solved = np.ones(n, dtype=bool)
+    elapsed = np.empty(n)
+    for k in range(n):
+        start = time.perf_counter()
+        result = follower.step(matrices[k], None if q_hand is None else q_hand[k])
+        elapsed[k] = time.perf_counter() - start
+        q_arm[k] = result.q_arm
+        position_error[k] = result.position_error_m
+        angle_error[k] = result.angle_error_rad
+        hits[k] = result.limit_hits
+        solved[k] = result.solved
+
+    names = list(follower.model.arm_joint_names)
+    values = q_arm
+    if q_hand is not None:
+        names += [follower.model.names[j] for j in follower.model.hand_joint_names]
+        values = np.hstack([q_arm, q_hand])
+    write_recording(output, Recording(q=values, joint_names=tuple(names), time=poses.time))
+    if errors_path is not None:
+        with (
+            atomic_path(errors_path) as tmp,
+            tmp.open("w", newline="", encoding="utf-8") as handle,
+        ):
+            writer = csv.writer(handle, lineterminator="\n")
+            writer.writerow(["time", "position_error_m", "angle_error_rad", "limit_hits", "solved"])
+            for k in range(n):
+                writer.writerow(
+                    [
+                        repr(float(poses.time[k])),
+                        repr(float(position_error[k])),
+                        repr(float(angle_error[k])),
+                        int(hits[k]),
+                        int(solved[k]),
+                    ]
+                )
+
+    worst = int(np.argmax(position_error))
+    print(
+        f"followed {n} poses with {follower.model.label} (dt {dt:.4g} s, scale {args.scale:g}, "
+        f"{'fixed' if calibration else 'offset'} calibration): step median "
+        f"{np.median(elapsed) * 1e3:.3f} ms, p99 {np.percentile(elapsed, 99) * 1e3:.3f} ms"
+    )
+    print(
+        f"position error [mm]: mean {position_error.mean() * 1e3:.3f}, max "
+        f"{position_error.max() * 1e3:.3f} (frame {worst}, t = {poses.time[worst]:.3f} s)"
+    )
+    print(
+        f"angle error [deg]: mean {np.degrees(angle_error.mean()):.3f}, max "
+        f"{np.degrees(angle_error.max()):.3f}"
+    )
+    if hits.any():
+        per_joint = ", ".join(
+            f"{j} {c}"
+            for j, c in zip(follower.model.arm_joint_names, follower.limit_hit_counts)
+            if c
+        )
+        print(
+            f"limit hits: {int(hits.sum())} in {int(np.count_nonzero(hits))} frames ({per_joint})"
+        )
+    else:
+        print("limit hits: none")
+    if not solved.all():
+        print(f"no IK solution in {int(np.count_nonzero(~solved))} frames (the arm held still)")
+    print(f"wrote {output}" + (f" and {errors_path}" if errors_path else ""))
+    return 0
