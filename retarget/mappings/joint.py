@@ -1,0 +1,66 @@
+"""Joint mapping (the paper's baseline 1): each slave joint copies one master joint through a
+table (:mod:`retarget.joint_table`): ``q_s = sign * scale * q_m + offset``, the rest of the
+slave's joints held at its origin, the output clamped to the slave's limits."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from retarget.joint_table import JointTable, check_table, find_table, load_table, table_folders
+from retarget.mappings.base import FloatArray, Mapping, MappingResult, clamp_counts
+
+if TYPE_CHECKING:
+    from retarget.hand import Hand
+    from retarget.registry import RegistryArg
+
+
+class JointMapping(Mapping):
+    """Table-driven joint-to-joint mapping.
+
+    ``table``: a :class:`~retarget.joint_table.JointTable` or a table file; by default the
+    ``MASTER__SLAVE.toml`` table found in the registry folders (see
+    :func:`~retarget.joint_table.table_folders`; ``table_registry`` adds folders searched
+    first). A pair without a table raises :class:`~retarget.errors.MappingError` listing the
+    pairs that have one.
+    """
+
+    method = "joint"
+
+    def __init__(
+        self,
+        master: Hand,
+        slave: Hand,
+        table: JointTable | str | Path | None = None,
+        table_registry: RegistryArg = None,
+    ) -> None:
+        super().__init__(master, slave)
+        if table is None:
+            folders = table_folders(table_registry, (master, slave))
+            table = load_table(find_table(master.name, slave.name, folders))
+        elif not isinstance(table, JointTable):
+            table = load_table(table)
+        check_table(table, master, slave)
+        self.table = table
+        self._source = np.array([master.joint_names.index(e.master) for e in table.entries])
+        self._target = np.array([slave.joint_names.index(e.slave) for e in table.entries])
+        self._gain = np.array([e.gain for e in table.entries])
+        self._offset = np.array([e.offset for e in table.entries])
+        self._base = np.array(slave.origin, dtype=float)
+
+    def unclamped(self, q_master: ArrayLike) -> FloatArray:
+        """Slave joint values before clamping, (n_slave,) or (T, n_slave)."""
+        q = self.master.check_frames(q_master)
+        out = np.broadcast_to(self._base, (*q.shape[:-1], self.slave.n)).copy()
+        out[..., self._target] = q[..., self._source] * self._gain + self._offset
+        return out
+
+    def map(self, q_master: ArrayLike) -> MappingResult:
+        """Map (n_master,) or (T, n_master) joint values; see :class:`MappingResult`."""
+        q, clamped, frames = clamp_counts(
+            self.unclamped(q_master), self.slave.lower, self.slave.upper
+        )
+        return MappingResult(q=q, clamped=clamped, clamped_frames=frames)
