@@ -1,0 +1,542 @@
+"""PairViewer: a master hand and a slave hand side by side in meshcat, with the subspace cube.
+
+World frame of the scene (meshcat's, z up): each hand's palm frame (at the hand's origin pose)
+is placed with its axes along the world axes, so +z (wrist -> middle finger) points up and +x
+(out of the palm) toward the default camera. The master stands at -y (the left of the
+picture), the slave at +y (the right), the subspace cube between them. With an arm, the slave
+hangs from the arm's flange instead (``T_flange_root`` = the slave descriptor's ``mount``).
+
+The subspace cube spans the slave's reachable subspace (its joint-limit extremes of t along
+spread, size, curl, one unit per axis); the master's t (the three numbers the mapping passes
+on) is the larger, translucent marker, the slave's achieved t the smaller, solid one.
+
+A frame's :meth:`PairViewer.update` computes the transforms of the moving nodes and sends only
+those that changed: an unchanged hand costs one comparison, a changed one a forward kinematics
+pass and one message per moving joint whose placement changed.
+"""
+
+from __future__ import annotations
+
+import time
+import uuid
+from collections.abc import Iterator
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from retarget.subspace import AXES, limit_extremes
+from retarget.viewer.scene import HandVisual, node_name, rgb_int
+
+if TYPE_CHECKING:
+    from retarget.hand import Hand
+    from retarget.viewer.server import MeshcatServer
+
+FloatArray = NDArray[np.float64]
+
+MASTER_COLOR = "#e08a4f"
+SLAVE_COLOR = "#2f6fc9"
+ARM_COLOR = "#9aa0a8"
+BACKGROUND = (0.96, 0.96, 0.95)
+ROOT = "/meshcat/retarget"
+CUBE_SIDE = 0.10
+"""Side of the subspace cube in the scene [m]."""
+AXIS_COLORS = {"spread": "#c0392b", "size": "#27ae60", "curl": "#2c3e9f"}
+# Cube axes in the cube node's frame: spread -> +y (right), curl -> +z (up), size -> -x (back).
+_AXIS_DIRECTIONS = np.array([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+
+
+def translation(x: float, y: float, z: float) -> FloatArray:
+    """A 4x4 pure translation [m]."""
+    out = np.eye(4)
+    out[:3, 3] = (x, y, z)
+    return out
+
+
+def rotation_z(angle: float) -> FloatArray:
+    """A 4x4 rotation about z [rad]."""
+    c, s = np.cos(angle), np.sin(angle)
+    out = np.eye(4)
+    out[:2, :2] = [[c, -s], [s, c]]
+    return out
+
+
+class _TextTexture:
+    """meshcat's ``_text`` texture (text drawn on a 256 x 256 canvas by the viewer)."""
+
+    def __init__(self, text: str, font_size: int = 48, font_face: str = "sans-serif") -> None:
+        self.uuid = str(uuid.uuid1())
+        self.text = text
+        self.font_size = font_size
+        self.font_face = font_face
+
+    def lower_in_object(self, object_data: dict[str, Any]) -> str:
+        object_data.setdefault("textures", []).append(
+            {
+                "uuid": self.uuid,
+                "type": "_text",
+                "text": self.text,
+                "font_size": self.font_size,
+                "font_face": self.font_face,
+            }
+        )
+        return self.uuid
+
+
+def _plane(width: float, height: float) -> Any:
+    import meshcat.geometry as mg
+
+    class Plane(mg.Geometry):  # type: ignore[misc]
+        def lower(self, object_data: Any) -> dict[str, Any]:
+            return {"uuid": self.uuid, "type": "PlaneGeometry", "width": width, "height": height}
+
+    return Plane()
+
+
+# A text plane faces +x (the default camera), reads along +y, up along +z.
+_FACE_CAMERA = np.array(
+    [[0.0, 0.0, 1.0, 0.0], [1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]]
+)
+
+
+@dataclass(frozen=True)
+class Layout:
+    """Where things stand in the scene [m]: the hands' palm frames at ``(0, -/+ spacing / 2,
+    0)``, the cube's centre, the labels' height; ``lift`` shifts everything down so the
+    camera's orbit centre (the world origin) sits at mid-height of the hands; ``camera`` is the
+    default camera position (world frame)."""
+
+    spacing: float = 0.40
+    cube_center: tuple[float, float, float] = (0.0, 0.0, 0.02)
+    label_height: float = 0.27
+    lift: float = 0.09
+    camera: tuple[float, float, float] = (0.55, 0.0, 0.10)
+
+
+class PairViewer:
+    """Master and slave hands side by side in meshcat; call :meth:`update` once per frame.
+
+    ``window``: where meshcat commands go: a :class:`~retarget.viewer.server.ZmqWindow` of a
+    running server (see :meth:`serve`), any meshcat ``ViewerWindow``, a ``meshcat.Visualizer``,
+    or None for an in-memory :class:`~retarget.viewer.html.SceneRecorder` (no server, e.g.
+    for :func:`~retarget.viewer.html.render_html` or for timing).
+    ``method``: shown in the slave's label. ``arm``: a hand of kind ``arm`` (e.g. ``ur5``)
+    that carries the slave; then :meth:`update` takes the arm's joint values too.
+    ``tolerance``: a node's transform is re-sent when an entry changed by more than this.
+    """
+
+    def __init__(
+        self,
+        master: Hand,
+        slave: Hand,
+        window: Any = None,
+        method: str | None = None,
+        arm: Hand | None = None,
+        layout: Layout | None = None,
+        tolerance: float = 1e-9,
+    ) -> None:
+        if window is None:
+            from retarget.viewer.html import SceneRecorder
+
+            window = SceneRecorder()
+        self.window = getattr(window, "window", window)
+        self.master = master
+        self.slave = slave
+        self.arm = arm
+        self.method = method
+        self.layout = layout or Layout()
+        self.tolerance = tolerance
+        self.server: MeshcatServer | None = None
+        self._visuals = {"master": HandVisual(master), "slave": HandVisual(slave)}
+        if arm is not None:
+            self._visuals["arm"] = HandVisual(arm)
+        self._sent: dict[str, FloatArray] = {}
+        self._last_inputs: dict[str, FloatArray] = {}
+        self._paths = {
+            role: [f"{ROOT}/{role}/{visual.joint_nodes[j]}" for j in visual.joint_ids]
+            for role, visual in self._visuals.items()
+        }
+        self._cube_low, self._cube_span = self._cube_range()
+        self._root_T = self._static_roots()
+        self.stats = UpdateStats()
+        self.draw()
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def serve(
+        cls,
+        master: Hand,
+        slave: Hand,
+        host: str = "127.0.0.1",
+        port: int | None = None,
+        **options: Any,
+    ) -> PairViewer:
+        """Start a meshcat server on ``host:port`` and a viewer drawing into it; the browser
+        URL is :attr:`url`. :meth:`close` stops the server."""
+        from retarget.viewer.server import MeshcatServer
+
+        server = MeshcatServer(host=host, port=port)
+        try:
+            viewer = cls(master, slave, window=server.window(), **options)
+        except BaseException:
+            server.close()
+            raise
+        viewer.server = server
+        return viewer
+
+    @property
+    def url(self) -> str | None:
+        """The browser URL of the live view (None for an in-memory scene)."""
+        return getattr(self.window, "web_url", None)
+
+    @property
+    def skipped(self) -> dict[str, tuple[str, ...]]:
+        """Per role, the visuals meshcat cannot draw (unsupported mesh formats)."""
+        return {role: v.skipped for role, v in self._visuals.items() if v.skipped}
+
+    def _cube_range(self) -> tuple[FloatArray, FloatArray]:
+        low, high = [], []
+        for hand in (self.slave, self.master):
+            t_min, t_max = limit_extremes(hand.lower, hand.upper, hand.origin, hand.projection)
+            low.append(t_min * hand.delta)
+            high.append(t_max * hand.delta)
+        lo = low[0].copy()
+        hi = high[0].copy()
+        for axis in range(3):
+            if hi[axis] - lo[axis] <= 1e-12:
+                lo[axis], hi[axis] = low[1][axis], high[1][axis]
+            if hi[axis] - lo[axis] <= 1e-12:
+                lo[axis], hi[axis] = -0.5, 0.5
+        return lo, hi - lo
+
+    def _static_roots(self) -> dict[str, FloatArray]:
+        half = self.layout.spacing / 2
+        roots = {}
+        for role, y in (("master", -half), ("slave", half)):
+            visual = self._visuals[role]
+            roots[role] = translation(0.0, y, 0.0) @ np.linalg.inv(visual.root_to_palm())
+        if self.arm is not None:
+            roots["arm"] = self._arm_base()
+        return roots
+
+    def _arm_base(self) -> FloatArray:
+        """``T_world_armbase``: the arm stands behind the slave's place so that its flange,
+        at the arm's origin pose, carries the slave hand's palm to the slave's place."""
+        assert self.arm is not None
+        flange = self._arm_flange_frame()
+        T_base_flange = self.arm.frame_placements(self.arm.origin, [flange])[0]
+        T_palm = self._visuals["slave"].root_to_palm()
+        T_base_palm = T_base_flange @ self._mount() @ T_palm
+        target = translation(0.0, self.layout.spacing / 2, 0.0)
+        # Keep the arm upright: translate only, so the base stays level.
+        return translation(*(target[:3, 3] - T_base_palm[:3, 3]))
+
+    def _arm_flange_frame(self) -> str:
+        assert self.arm is not None
+        for name in ("tool0", "ee_link", "flange"):
+            if self.arm.model.existFrame(name):
+                return name
+        if self.arm.palm_frame is not None:
+            return self.arm.palm_frame
+        return str(self.arm.model.frames[len(self.arm.model.frames) - 1].name)
+
+    def _mount(self) -> FloatArray:
+        import pinocchio as pin
+
+        mount = self.slave.descriptor.mount
+        rotation = pin.rpy.rpyToMatrix(*mount.rpy)
+        out = np.eye(4)
+        out[:3, :3] = rotation
+        out[:3, 3] = mount.xyz
+        return out
+
+    # ------------------------------------------------------------------ scene
+    def _send(self, command: Any) -> None:
+        self.window.send(command)
+
+    def _set_transform(self, path: str, matrix: FloatArray) -> None:
+        send_lowered = getattr(self.window, "send_lowered", None)
+        if send_lowered is None:
+            from meshcat.commands import SetTransform
+            from meshcat.path import Path
+
+            self.window.send(SetTransform(matrix, Path(tuple(path.strip("/").split("/")))))
+            return
+        import umsgpack
+
+        data = {"type": "set_transform", "path": path, "matrix": matrix.T.ravel().tolist()}
+        send_lowered("set_transform", path, umsgpack.packb(data))
+
+    def _set_object(self, path: str, geometry: Any, material: Any) -> None:
+        from meshcat.commands import SetObject
+        from meshcat.path import Path
+
+        self._send(SetObject(geometry, material, Path(tuple(path.strip("/").split("/")))))
+
+    def _set_property(self, path: str, key: str, value: Any) -> None:
+        from meshcat.commands import SetProperty
+        from meshcat.path import Path
+
+        self._send(SetProperty(key, value, Path(tuple(path.strip("/").split("/")))))
+
+    def _text(self, path: str, text: str, width: float, pose: FloatArray) -> None:
+        import meshcat.geometry as mg
+
+        material = mg.MeshBasicMaterial(color=0xFFFFFF, transparent=True)
+        material.map = _TextTexture(text)
+        self._set_object(f"{path}/text", _plane(width, width), material)
+        self._set_transform(f"{path}/text", _FACE_CAMERA)
+        self._set_transform(path, pose)
+
+    def draw(self) -> None:
+        """Send the whole scene: background, camera, both hands (and arm), labels, cube."""
+        import meshcat.geometry as mg
+
+        layout = self.layout
+        self._sent.clear()
+        self._last_inputs.clear()
+        self._set_property("/Background", "top_color", list(BACKGROUND))
+        self._set_property("/Background", "bottom_color", list(BACKGROUND))
+        self._set_property("/Grid", "visible", False)
+        self._set_property("/Axes", "visible", False)
+        x, y, z = layout.camera
+        # The camera object sits in a frame rotated +90 deg about x: world (x, y, z) = (x, -z', y').
+        self._set_property("/Cameras/default/rotated/<object>", "position", [x, z - 0.0, -y])
+        self._set_transform(ROOT, translation(0.0, 0.0, -layout.lift))
+        colors = {"master": MASTER_COLOR, "slave": SLAVE_COLOR, "arm": ARM_COLOR}
+        for role, visual in self._visuals.items():
+            material = mg.MeshPhongMaterial(color=rgb_int(colors[role]), reflectivity=0.4)
+            self._set_transform(f"{ROOT}/{role}", self._root_T[role])
+            for part in visual.parts:
+                node = f"{ROOT}/{role}/{visual.joint_nodes[part.joint_id]}/{part.name}"
+                self._set_object(node, part.geometry, material)
+                self._set_transform(node, part.placement)
+        half = layout.spacing / 2
+        master_text = f"{self.master.name}  (master)"
+        slave_text = f"{self.slave.name}  (slave" + (f", {self.method})" if self.method else ")")
+        self._text(
+            f"{ROOT}/labels/master", master_text, 0.22, translation(0, -half, layout.label_height)
+        )
+        self._text(
+            f"{ROOT}/labels/slave", slave_text, 0.22, translation(0, half, layout.label_height)
+        )
+        self._draw_cube()
+        self.update(self.master.origin, self.slave.origin, self.arm.origin if self.arm else None)
+
+    def _cube_pose(self) -> FloatArray:
+        cx, cy, cz = self.layout.cube_center
+        # Turned about z so the depth axis (size) shows as a diagonal.
+        return translation(cx, cy, cz) @ rotation_z(np.radians(-35.0))
+
+    def _draw_cube(self) -> None:
+        import meshcat.geometry as mg
+
+        s = CUBE_SIDE
+        base = f"{ROOT}/subspace"
+        corner = -s / 2 * _AXIS_DIRECTIONS.sum(axis=0)
+        self._set_transform(base, self._cube_pose())
+        corners = np.array(
+            [corner + s * (i * _AXIS_DIRECTIONS[0] + j * _AXIS_DIRECTIONS[1] + k * _AXIS_DIRECTIONS[2])
+             for i in (0, 1) for j in (0, 1) for k in (0, 1)]
+        )
+        edges = []
+        for a in range(8):
+            for b in range(a + 1, 8):
+                if bin(a ^ b).count("1") == 1:
+                    edges += [corners[a], corners[b]]
+        self._send_line(f"{base}/edges", np.array(edges), 0x555555)
+        for axis, name in enumerate(AXES):
+            tip = corner + 1.25 * s * _AXIS_DIRECTIONS[axis]
+            self._send_line(
+                f"{base}/axis_{name}", np.array([corner, tip]), rgb_int(AXIS_COLORS[name])
+            )
+            label_pose = translation(*(corner + 1.45 * s * _AXIS_DIRECTIONS[axis]))
+            # Labels face the camera whatever the cube's turn.
+            label_pose[:3, :3] = np.linalg.inv(self._cube_pose()[:3, :3])
+            self._text(f"{base}/label_{name}", name, 0.09, label_pose)
+        for role, radius, opacity in (("master", 0.011, 0.45), ("slave", 0.0065, 1.0)):
+            color = MASTER_COLOR if role == "master" else SLAVE_COLOR
+            material = mg.MeshPhongMaterial(
+                color=rgb_int(color), transparent=opacity < 1, opacity=opacity
+            )
+            self._set_object(f"{base}/marker_{role}", mg.Sphere(radius), material)
+        self._cube_corner = corner
+
+    def _send_line(self, path: str, points: FloatArray, color: int) -> None:
+        import meshcat.geometry as mg
+
+        geometry = mg.PointsGeometry(np.asarray(points, dtype=np.float32).T)
+        line = mg.LineSegments(geometry, mg.LineBasicMaterial(color=color, linewidth=2))
+        self._set_object(path, line, None)
+
+    # ------------------------------------------------------------------ per frame
+    def cube_coordinates(self, t: ArrayLike) -> FloatArray:
+        """Subspace coordinates t (3,) -> the marker's place in the unit cube (3,), clipped to a
+        little beyond [0, 1] so a clamped master shows just outside the cube."""
+        u = (np.asarray(t, dtype=float) - self._cube_low) / self._cube_span
+        return np.clip(u, -0.08, 1.08)
+
+    def _marker(self, t: FloatArray) -> FloatArray:
+        u = self.cube_coordinates(t)
+        return translation(*(self._cube_corner + CUBE_SIDE * (u @ _AXIS_DIRECTIONS)))
+
+    def frame_transforms(
+        self,
+        q_master: ArrayLike,
+        q_slave: ArrayLike,
+        q_arm: ArrayLike | None = None,
+        t_master: ArrayLike | None = None,
+    ) -> dict[str, FloatArray]:
+        """Every moving node's transform (path -> 4x4, in its parent node's frame) for one
+        frame: joint placements of each hand (and the arm), the slave's root when an arm
+        carries it, and the two subspace markers. ``t_master`` defaults to the master's own
+        subspace coordinates."""
+        qm = self.master.check_frames(q_master, "master joint values")
+        qs = self.slave.check_frames(q_slave, "slave joint values")
+        out: dict[str, FloatArray] = {}
+        inputs = {"master": qm, "slave": qs}
+        if self.arm is not None:
+            if q_arm is None:
+                q_arm = self.arm.origin
+            inputs["arm"] = self.arm.check_frames(q_arm, "arm joint values")
+        for role, q in inputs.items():
+            if q.ndim != 1:
+                raise ValueError(f"{role}: one frame at a time, shape (n,)")
+            placements = self._visuals[role].joint_placements(q)
+            out.update(zip(self._paths[role], placements))
+        if self.arm is not None:
+            out[f"{ROOT}/slave"] = self._slave_on_arm(inputs["arm"])
+        tm = self.master.subspace.to_subspace(qm) if t_master is None else np.asarray(t_master)
+        ts = self.slave.subspace.to_subspace(qs)
+        out[f"{ROOT}/subspace/marker_master"] = self._marker(tm)
+        out[f"{ROOT}/subspace/marker_slave"] = self._marker(ts)
+        return out
+
+    def _slave_on_arm(self, q_arm: FloatArray) -> FloatArray:
+        assert self.arm is not None
+        flange = self.arm.frame_placements(q_arm, [self._arm_flange_frame()])[0]
+        return np.asarray(self._root_T["arm"] @ flange @ self._mount())
+
+    def update(
+        self,
+        q_master: ArrayLike,
+        q_slave: ArrayLike,
+        q_arm: ArrayLike | None = None,
+        t_master: ArrayLike | None = None,
+    ) -> int:
+        """Show one frame: master joint values (n_master,), slave joint values (n_slave,),
+        the arm's (n_arm,) when there is an arm. Sends only transforms that changed; returns
+        how many were sent (0 when nothing changed)."""
+        start = time.perf_counter()
+        inputs = [np.asarray(q_master, dtype=float), np.asarray(q_slave, dtype=float)]
+        if q_arm is not None:
+            inputs.append(np.asarray(q_arm, dtype=float))
+        if t_master is not None:
+            inputs.append(np.asarray(t_master, dtype=float))
+        key = np.concatenate([a.ravel() for a in inputs])
+        last = self._last_inputs.get("frame")
+        if last is not None and last.shape == key.shape and np.array_equal(last, key):
+            self.stats.add(time.perf_counter() - start, 0)
+            return 0
+        sent = 0
+        for path, matrix in self.frame_transforms(q_master, q_slave, q_arm, t_master).items():
+            previous = self._sent.get(path)
+            if previous is not None and np.max(np.abs(previous - matrix)) <= self.tolerance:
+                continue
+            self._set_transform(path, matrix)
+            self._sent[path] = matrix
+            sent += 1
+        self._last_inputs["frame"] = key
+        self.stats.add(time.perf_counter() - start, sent)
+        return sent
+
+    # ------------------------------------------------------------------ playback
+    def play(
+        self,
+        q_master: ArrayLike,
+        q_slave: ArrayLike,
+        times: ArrayLike | None = None,
+        q_arm: ArrayLike | None = None,
+        loops: int | None = 1,
+        duration: float | None = None,
+        rate_hz: float = 50.0,
+    ) -> int:
+        """Play frames (T, n) at their own timing ``times`` [s] (default ``rate_hz``), looping
+        ``loops`` times (None: until ``duration`` [s] or Ctrl-C). Returns frames shown."""
+        qm = np.atleast_2d(np.asarray(q_master, dtype=float))
+        qs = np.atleast_2d(np.asarray(q_slave, dtype=float))
+        qa = None if q_arm is None else np.atleast_2d(np.asarray(q_arm, dtype=float))
+        stamps = playback_times(len(qm), times, rate_hz)
+        shown = 0
+        start = time.monotonic()
+        for k, offset in loop_schedule(stamps, loops):
+            now = time.monotonic() - start
+            if duration is not None and offset >= duration:
+                break
+            if offset > now:
+                time.sleep(offset - now)
+            self.update(qm[k], qs[k], None if qa is None else qa[k])
+            shown += 1
+        return shown
+
+    # ------------------------------------------------------------------ teardown
+    def close(self) -> None:
+        """Close the connection and stop the server this viewer started."""
+        close = getattr(self.window, "close", None)
+        if callable(close) and self.server is not None:
+            close()
+        if self.server is not None:
+            self.server.close()
+            self.server = None
+
+    def __enter__(self) -> PairViewer:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def __repr__(self) -> str:
+        where = self.url or "in memory"
+        return f"PairViewer({self.master.name!r} -> {self.slave.name!r}, {where})"
+
+
+@dataclass
+class UpdateStats:
+    """Running count of :meth:`PairViewer.update` calls: time [s] and transforms sent."""
+
+    calls: int = 0
+    seconds: float = 0.0
+    transforms: int = 0
+    max_seconds: float = 0.0
+
+    def add(self, seconds: float, sent: int) -> None:
+        self.calls += 1
+        self.seconds += seconds
+        self.transforms += sent
+        self.max_seconds = max(self.max_seconds, seconds)
+
+    @property
+    def mean_seconds(self) -> float:
+        """Mean time of one update [s]."""
+        return self.seconds / self.calls if self.calls else 0.0
+
+
+def playback_times(frames: int, times: ArrayLike | None, rate_hz: float) -> FloatArray:
+    """Frame times [s] from 0: the recording's own (shifted to start at 0) or ``k / rate_hz``."""
+    if times is None:
+        return np.arange(frames) / rate_hz
+    stamps = np.asarray(times, dtype=float)
+    return stamps - stamps[0]
+
+
+def loop_schedule(stamps: FloatArray, loops: int | None) -> Iterator[tuple[int, float]]:
+    """(frame index, time from the start [s]) over ``loops`` repetitions (None: forever); one
+    repetition lasts the recording plus one mean frame interval, so the loop keeps the rate."""
+    period = float(stamps[-1]) + (float(np.mean(np.diff(stamps))) if len(stamps) > 1 else 0.02)
+    repetition = 0
+    while loops is None or repetition < loops:
+        for k, stamp in enumerate(stamps):
+            yield k, repetition * period + float(stamp)
+        repetition += 1
+

@@ -1,0 +1,177 @@
+"""A hand's visual geometry as meshcat objects, and its per-joint placements.
+
+The geometry comes from Pinocchio's visual :class:`pinocchio.GeometryModel`, built from the
+hand's processed URDF text (``hand.source.xml``, the same sub-tree and frames the kinematics
+use) with ``hand.source.package_dirs`` for ``package://`` mesh paths. Meshes meshcat can load
+(STL, DAE, OBJ) are sent as files; the project's own URDFs use primitives (box, sphere,
+cylinder, capsule), drawn as meshcat primitives.
+
+Each moving joint that carries geometry becomes one node whose transform is the joint's
+placement in the hand's root link; the geometry below it sits at a fixed offset (including the
+mesh scale). A frame of joint values therefore costs one transform per moving joint.
+"""
+
+from __future__ import annotations
+
+import re
+import warnings
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+if TYPE_CHECKING:
+    from retarget.hand import Hand
+
+FloatArray = NDArray[np.float64]
+
+# three.js cylinders run along their y axis, URDF cylinders along z.
+_Y_TO_Z = np.array(
+    [[1.0, 0.0, 0.0, 0.0], [0.0, 0.0, -1.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]]
+)
+MESH_FORMATS = (".stl", ".dae", ".obj")
+
+
+def node_name(text: str) -> str:
+    """A meshcat path component made from ``text`` (no ``/``, no spaces)."""
+    return re.sub(r"[^A-Za-z0-9_.\-]", "_", text) or "_"
+
+
+def rgb_int(color: str) -> int:
+    """``#rrggbb`` -> 0xRRGGBB."""
+    return int(color.lstrip("#"), 16)
+
+
+@dataclass(frozen=True)
+class VisualPart:
+    """One piece of geometry: meshcat geometry fixed to a joint.
+
+    ``joint_id``: the Pinocchio joint it moves with (0 = the hand's root link).
+    ``placement``: 4x4 transform from that joint's frame to the geometry as meshcat draws it
+    (URDF visual origin, mesh scale, primitive axis convention) [m].
+    """
+
+    name: str
+    joint_id: int
+    placement: FloatArray
+    geometry: Any
+    source: str
+
+
+def _mesh_geometry(path: Path, cache: dict[Path, Any]) -> Any:
+    import meshcat.geometry as mg
+
+    if path not in cache:
+        suffix = path.suffix.lower()
+        if suffix == ".stl":
+            cache[path] = mg.StlMeshGeometry.from_file(str(path))
+        elif suffix == ".dae":
+            cache[path] = mg.DaeMeshGeometry.from_file(str(path))
+        else:
+            cache[path] = mg.ObjMeshGeometry.from_file(str(path))
+    return cache[path]
+
+
+def meshcat_geometry(geometry_object: Any, cache: dict[Path, Any]) -> tuple[Any, FloatArray] | None:
+    """meshcat geometry and its intrinsic 4x4 transform for one Pinocchio ``GeometryObject``,
+    or None when meshcat cannot draw it (an unsupported mesh format or shape)."""
+    import meshcat.geometry as mg
+
+    geom = geometry_object.geometry
+    kind = type(geom).__name__
+    scale = np.diag([*np.asarray(geometry_object.meshScale, dtype=float), 1.0])
+    mesh_path = Path(geometry_object.meshPath) if geometry_object.meshPath else None
+    if mesh_path is not None and mesh_path.suffix.lower() in MESH_FORMATS:
+        if not mesh_path.is_file():
+            return None
+        return _mesh_geometry(mesh_path, cache), scale
+    if kind == "Box":
+        return mg.Box(list(2.0 * np.asarray(geom.halfSide, dtype=float))), np.eye(4)
+    if kind == "Sphere":
+        return mg.Sphere(float(geom.radius)), np.eye(4)
+    if kind == "Cylinder":
+        return mg.Cylinder(2.0 * float(geom.halfLength), float(geom.radius)), _Y_TO_Z
+    if kind == "Capsule":
+        length = 2.0 * float(geom.halfLength + geom.radius)
+        return mg.Cylinder(length, float(geom.radius)), _Y_TO_Z
+    if kind == "Ellipsoid":
+        return mg.Ellipsoid(list(np.asarray(geom.radii, dtype=float))), np.eye(4)
+    return None
+
+
+class HandVisual:
+    """A hand's visual parts and the forward kinematics that places them.
+
+    ``parts``: every drawable :class:`VisualPart`; ``skipped``: names of visuals meshcat cannot
+    draw (unsupported mesh formats); ``joint_ids``: the moving joints that carry parts, in
+    Pinocchio order. :meth:`joint_placements` gives ``T_root_joint`` of each (k, 4, 4) [m].
+    """
+
+    def __init__(self, hand: Hand) -> None:
+        import pinocchio as pin
+
+        self.hand = hand
+        dirs = [str(p) for p in hand.source.package_dirs]
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            model = pin.buildGeomFromUrdfString(
+                hand.model, hand.source.xml, pin.GeometryType.VISUAL, package_dirs=dirs
+            )
+        cache: dict[Path, Any] = {}
+        parts: list[VisualPart] = []
+        skipped: list[str] = []
+        for obj in model.geometryObjects:
+            converted = meshcat_geometry(obj, cache)
+            if converted is None:
+                skipped.append(obj.name)
+                continue
+            geometry, intrinsic = converted
+            parts.append(
+                VisualPart(
+                    name=node_name(obj.name),
+                    joint_id=int(obj.parentJoint),
+                    placement=obj.placement.homogeneous @ intrinsic,
+                    geometry=geometry,
+                    source=obj.meshPath if Path(obj.meshPath).suffix else type(obj.geometry).__name__,
+                )
+            )
+        self.parts: tuple[VisualPart, ...] = tuple(parts)
+        self.skipped: tuple[str, ...] = tuple(skipped)
+        self.joint_ids: tuple[int, ...] = tuple(sorted({p.joint_id for p in parts} - {0}))
+        self.joint_nodes: Mapping[int, str] = {
+            j: node_name(hand.model.names[j]) if j else "root"
+            for j in {0, *self.joint_ids}
+        }
+        self._data = hand.model.createData()
+
+    def joint_placements(self, q: ArrayLike) -> FloatArray:
+        """``T_root_joint`` (k, 4, 4) of each joint in :attr:`joint_ids` for actuated ``q`` (n,)."""
+        import pinocchio as pin
+
+        full = self.hand.full_configuration(np.asarray(q, dtype=float))
+        pin.forwardKinematics(self.hand.model, self._data, full)
+        out = np.empty((len(self.joint_ids), 4, 4))
+        for k, joint_id in enumerate(self.joint_ids):
+            out[k] = self._data.oMi[joint_id].homogeneous
+        return out
+
+    def root_to_palm(self) -> FloatArray:
+        """``T_root_palm`` at the hand's origin pose (identity when the hand has no palm frame)."""
+        if self.hand.palm_frame is None:
+            return np.eye(4)
+        return np.asarray(self.hand.frame_placements(self.hand.origin, [self.hand.palm_frame])[0])
+
+    def bounds(self, q: ArrayLike | None = None) -> tuple[FloatArray, FloatArray]:
+        """Axis-aligned bounds (min, max) of the parts' origins in the root link [m] (a cheap
+        size estimate: positions of the part frames, not the mesh extents)."""
+        q = self.hand.origin if q is None else q
+        placements = dict(zip(self.joint_ids, self.joint_placements(q)))
+        points = [np.zeros(3)]
+        for part in self.parts:
+            base = placements.get(part.joint_id, np.eye(4))
+            points.append((base @ part.placement)[:3, 3])
+        arr = np.array(points)
+        return arr.min(axis=0), arr.max(axis=0)
