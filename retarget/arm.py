@@ -439,6 +439,17 @@ class ArmFollower:
         self._arm_qpos, self._hand_qpos = self.model.mj_qpos_index(mj)
         import mujoco
 
+        # hand values are clipped into the twin's joint ranges before they are written, so the
+        # configuration limit and the frozen hand DOFs can never contradict each other
+        hand_joints = [
+            mujoco.mj_name2id(mj, mujoco.mjtObj.mjOBJ_JOINT, self.model.names[j])
+            for j in (mounted.full_joint_names if mounted else ())
+        ]
+        limited = np.array([bool(mj.jnt_limited[j]) for j in hand_joints], dtype=bool)
+        ranges = np.array([mj.jnt_range[j] for j in hand_joints]).reshape(-1, 2)
+        self._hand_low = np.where(limited, ranges[:, 0], -np.inf)
+        self._hand_high = np.where(limited, ranges[:, 1], np.inf)
+
         self._arm_dof = np.array(
             [
                 mj.jnt_dofadr[mujoco.mj_name2id(mj, mujoco.mjtObj.mjOBJ_JOINT, j)]
@@ -532,7 +543,9 @@ class ArmFollower:
             )
         self._qpos[:] = self.configuration.data.qpos
         self._qpos[self._arm_qpos] = q
-        self._qpos[self._hand_qpos] = self.model.hand_full(q_hand)
+        self._qpos[self._hand_qpos] = np.clip(
+            self.model.hand_full(q_hand), self._hand_low, self._hand_high
+        )
         self.configuration.update(self._qpos)
         posture = self._qpos.copy()
         posture[self._arm_qpos] = self.arm.origin
@@ -554,7 +567,9 @@ class ArmFollower:
             raise InputError(
                 "arm following: no hand is mounted, so there are no hand joints to set"
             )
-        self.configuration.data.qpos[self._hand_qpos] = self.model.hand_full(q_hand)
+        self.configuration.data.qpos[self._hand_qpos] = np.clip(
+            self.model.hand_full(q_hand), self._hand_low, self._hand_high
+        )
 
     def _check_pose(self, T: ArrayLike) -> FloatArray:
         arr = np.asarray(T, dtype=float)

@@ -158,8 +158,9 @@ def test_fixed_calibration_maps_tracker_frame_to_base(tmp_path: Path) -> None:
     np.testing.assert_allclose(target[:3, 3], [0.4, 0.2, 0.42])
 
 
-def test_hand_joints_are_held_fixed_by_the_arm_ik() -> None:
-    follower = ArmFollower("ur5", "human", dt=0.01, calibration=FrameCalibration.identity())
+@pytest.mark.parametrize("hand_name", HANDS)
+def test_hand_joints_are_held_fixed_by_the_arm_ik(hand_name: str) -> None:
+    follower = ArmFollower("ur5", hand_name, dt=0.01, calibration=FrameCalibration.identity())
     hand = follower.hand
     assert hand is not None
     q_hand = np.clip(hand.origin + 0.3, hand.lower, hand.upper)
@@ -168,6 +169,10 @@ def test_hand_joints_are_held_fixed_by_the_arm_ik() -> None:
     for _ in range(50):
         follower.step(goal, q_hand)
     np.testing.assert_allclose(follower.q_hand, q_hand, atol=1e-12)
+    for q_limit in (hand.lower, hand.upper):
+        result = follower.step(goal, q_limit)
+        assert result.solved
+        np.testing.assert_allclose(follower.q_hand, q_limit, atol=1e-12)
 
 
 def test_mimic_hand_joints_follow_their_leader() -> None:
