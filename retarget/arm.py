@@ -302,6 +302,25 @@ class FrameCalibration:
     T_base_tracker: FloatArray
     T_wrist_palm: FloatArray
 
+    def __post_init__(self) -> None:
+        for name in ("T_base_tracker", "T_wrist_palm"):
+            value = np.array(getattr(self, name), dtype=float)
+            rigid = value.shape == (4, 4) and bool(np.isfinite(value).all())
+            if rigid:
+                R = value[:3, :3]
+                rigid = (
+                    np.allclose(R.T @ R, np.eye(3), atol=1e-6)
+                    and np.linalg.det(R) > 0
+                    and np.allclose(value[3], [0.0, 0.0, 0.0, 1.0])
+                )
+            if not rigid:
+                raise ArmError(
+                    f"frame calibration: {name} must be a finite rigid 4x4 transform (rotation "
+                    f"and translation [m]), got {value.tolist()}"
+                )
+            value.setflags(write=False)
+            object.__setattr__(self, name, value)
+
     @classmethod
     def identity(cls) -> FrameCalibration:
         """Tracker frame = robot base frame, palm = tracked body."""

@@ -158,6 +158,15 @@ def test_fixed_calibration_maps_tracker_frame_to_base(tmp_path: Path) -> None:
     np.testing.assert_allclose(target[:3, 3], [0.4, 0.2, 0.42])
 
 
+def test_frame_calibration_must_be_rigid() -> None:
+    with pytest.raises(ArmError, match="T_base_tracker must be a finite rigid 4x4 transform"):
+        FrameCalibration(2.0 * np.eye(4), np.eye(4))
+    with pytest.raises(ArmError, match="T_wrist_palm must be a finite rigid 4x4"):
+        FrameCalibration(np.eye(4), np.eye(3))
+    calibration = FrameCalibration.identity()
+    assert not calibration.T_base_tracker.flags.writeable
+
+
 @pytest.mark.parametrize("hand_name", HANDS)
 def test_hand_joints_are_held_fixed_by_the_arm_ik(hand_name: str) -> None:
     follower = ArmFollower("ur5", hand_name, dt=0.01, calibration=FrameCalibration.identity())
