@@ -1,0 +1,412 @@
+"""The rate-controlled teleoperation loop: source -> input guard -> mapping -> safety -> sinks.
+
+Every tick (default 100 Hz) :class:`TeleopLoop` polls its source for the newest frame,
+rejects bad frames (:class:`~retarget.teleop.safety.InputGuard`), optionally filters, maps the
+master frame to the slave with a :class:`~retarget.mappings.base.Mapping`, makes the result
+safe (:class:`~retarget.teleop.safety.Safety`: limits, velocity, watchdog), optionally moves
+an arm after a tracked wrist (:class:`retarget.arm.ArmFollower`), and hands the resulting
+:class:`~retarget.teleop.sinks.Command` to every sink.
+
+Timing: ticks are scheduled on ``time.perf_counter`` (sleep, then a short spin for the last
+``spin`` seconds); a tick that starts more than one period late is counted as an overrun and
+the schedule restarts from now (no bursts of catch-up ticks). Frame stamps and command stamps
+are wall-clock seconds (``time.time()``, taken once at the start and advanced with
+``perf_counter``); latency is the command's stamp minus the stamp of the frame it came from,
+counted for every tick that used a new good frame.
+
+:meth:`TeleopLoop.run` stops after ``duration`` [s] or ``max_steps``, when the source is
+finished (a replay at its end, ``x`` on the keyboard), on :meth:`TeleopLoop.stop`, or on
+SIGINT / SIGTERM (when run from the main thread); in every case it closes the sources and
+closes the sinks with the statistics (a recording sink flushes and saves them).
+"""
+
+from __future__ import annotations
+
+import math
+import signal
+import sys
+import threading
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any, TextIO
+
+import numpy as np
+from numpy.typing import NDArray
+
+from retarget.teleop.errors import TeleopError
+from retarget.teleop.filters import Filter
+from retarget.teleop.safety import InputGuard, Safety, SafetyConfig
+from retarget.teleop.sinks import Command, Sink
+from retarget.teleop.sources import Frame, Source
+
+if TYPE_CHECKING:
+    from retarget.arm import ArmFollower
+    from retarget.mappings.base import Mapping
+
+FloatArray = NDArray[np.float64]
+FILTER_TARGETS = ("subspace", "joints")
+
+
+@dataclass
+class LoopStats:
+    """Statistics of one run; :meth:`to_json` is what is saved beside a recording.
+
+    Rates in Hz, times in seconds unless the name says ``_ms``. ``frames``: new frames the
+    source delivered; ``dropped``: frames superseded before the loop took them; ``rejected``:
+    frames refused by the input guard, by reason; ``malformed``: network messages dropped;
+    ``*_clamps``: joint values clamped (input to the master's limits, mapping output to the
+    slave's limits, velocity limiting, final limits); ``states``: ticks per watchdog state.
+    """
+
+    rate: float
+    steps: int = 0
+    elapsed: float = 0.0
+    frames: int = 0
+    dropped: int = 0
+    rejected: dict[str, int] = field(default_factory=dict)
+    input_clamps: int = 0
+    mapping_clamps: int = 0
+    velocity_clamps: int = 0
+    limit_clamps: int = 0
+    overruns: int = 0
+    states: dict[str, int] = field(default_factory=dict)
+    latency: list[float] = field(default_factory=list, repr=False)
+    compute: list[float] = field(default_factory=list, repr=False)
+    filter_lag: list[float] = field(default_factory=list, repr=False)
+    source: dict[str, int] = field(default_factory=dict)
+    arm_steps: int = 0
+    stopped_by: str = ""
+
+    @property
+    def achieved_rate(self) -> float:
+        """Ticks per second over the run."""
+        return (self.steps - 1) / self.elapsed if self.elapsed > 0 and self.steps > 1 else 0.0
+
+    @property
+    def rejected_total(self) -> int:
+        """Frames rejected for any reason."""
+        return sum(self.rejected.values())
+
+    def percentile_ms(self, values: Sequence[float], q: float) -> float:
+        """The ``q``-th percentile of ``values`` [s] in milliseconds (nan when empty)."""
+        return float(np.percentile(values, q) * 1e3) if len(values) else math.nan
+
+    @property
+    def filter_lag_ms(self) -> float:
+        """Mean filter lag (time constant) [ms]; 0 without a filter."""
+        return float(np.mean(self.filter_lag) * 1e3) if self.filter_lag else 0.0
+
+    def to_json(self) -> dict[str, Any]:
+        """A JSON-able summary (no per-tick arrays)."""
+        return {
+            "rate_hz": self.rate,
+            "achieved_rate_hz": round(self.achieved_rate, 3),
+            "steps": self.steps,
+            "elapsed_s": round(self.elapsed, 6),
+            "latency_p50_ms": round(self.percentile_ms(self.latency, 50), 6),
+            "latency_p99_ms": round(self.percentile_ms(self.latency, 99), 6),
+            "latency_max_ms": round(self.percentile_ms(self.latency, 100), 6),
+            "compute_p50_ms": round(self.percentile_ms(self.compute, 50), 6),
+            "compute_p99_ms": round(self.percentile_ms(self.compute, 99), 6),
+            "frames": self.frames,
+            "dropped": self.dropped,
+            "rejected": dict(self.rejected),
+            "rejected_total": self.rejected_total,
+            "input_clamps": self.input_clamps,
+            "mapping_clamps": self.mapping_clamps,
+            "velocity_clamps": self.velocity_clamps,
+            "limit_clamps": self.limit_clamps,
+            "overruns": self.overruns,
+            "states": dict(self.states),
+            "filter_lag_ms": round(self.filter_lag_ms, 6),
+            "arm_steps": self.arm_steps,
+            "source": dict(self.source),
+            "stopped_by": self.stopped_by,
+        }
+
+    def status_line(self, t: float, state: str) -> str:
+        """The live one-line status."""
+        window = self.latency[-500:]
+        return (
+            f"t {t:7.2f} s | {self.achieved_rate:7.1f} Hz | latency p50 "
+            f"{self.percentile_ms(window, 50):6.3f} ms p99 {self.percentile_ms(window, 99):6.3f} ms"
+            f" | frames {self.frames} dropped {self.dropped} rejected {self.rejected_total}"
+            f" | clamps {self.mapping_clamps + self.limit_clamps} velocity {self.velocity_clamps}"
+            f" | {state}"
+        )
+
+    def summary(self) -> str:
+        """A few lines for the end of a run."""
+        j = self.to_json()
+        lines = [
+            f"ran {self.steps} ticks in {self.elapsed:.3f} s: {j['achieved_rate_hz']:.1f} Hz "
+            f"(target {self.rate:g} Hz, {self.overruns} overruns)",
+            f"latency input -> command: p50 {j['latency_p50_ms']:.3f} ms, p99 "
+            f"{j['latency_p99_ms']:.3f} ms, max {j['latency_max_ms']:.3f} ms; compute per tick "
+            f"p50 {j['compute_p50_ms']:.3f} ms, p99 {j['compute_p99_ms']:.3f} ms",
+            f"frames {self.frames}, dropped {self.dropped}, rejected {self.rejected_total} "
+            + (
+                "(" + ", ".join(f"{k} {v}" for k, v in self.rejected.items() if v) + ")"
+                if self.rejected_total
+                else ""
+            ),
+            f"clamps: input {self.input_clamps}, mapping {self.mapping_clamps}, velocity "
+            f"{self.velocity_clamps}, limits {self.limit_clamps}; ticks per state: "
+            + ", ".join(f"{k} {v}" for k, v in self.states.items()),
+        ]
+        malformed = self.source.get("malformed", 0)
+        if malformed:
+            lines.append(f"malformed network messages dropped: {malformed}")
+        if self.filter_lag:
+            lines.append(f"filter lag (time constant): {self.filter_lag_ms:.2f} ms")
+        return "\n".join(lines)
+
+
+class TeleopLoop:
+    """The live loop (module docstring).
+
+    ``mapping``: master -> slave (any method); ``source``: master frames; ``sinks``: command
+    consumers; ``rate`` [Hz]; ``safety``: :class:`SafetyConfig` (default settings if None);
+    ``filter`` (None: off) on the master's subspace coordinates (``filter_on="subspace"``) or
+    on the slave joint targets (``"joints"``); ``arm`` + ``pose_source``: an
+    :class:`~retarget.arm.ArmFollower` whose palm follows the wrist poses (from
+    ``pose_source``, or from the frames' ``wrist`` when ``pose_source`` is None), held while
+    the poses are stale; ``status``: a stream for the live status line (None: silent),
+    refreshed every ``status_period`` [s]; ``start``: the slave's assumed starting pose
+    (default: the safe pose).
+    """
+
+    def __init__(
+        self,
+        mapping: Mapping,
+        source: Source,
+        sinks: Sequence[Sink] = (),
+        rate: float = 100.0,
+        safety: SafetyConfig | None = None,
+        filter: Filter | None = None,
+        filter_on: str = "subspace",
+        arm: ArmFollower | None = None,
+        pose_source: Source | None = None,
+        status: TextIO | None = None,
+        status_period: float = 0.5,
+        start: Sequence[float] | None = None,
+        spin: float = 0.0003,
+    ) -> None:
+        if not (math.isfinite(rate) and 0 < rate <= 20000):
+            raise TeleopError(f"rate must be in (0, 20000] Hz, got {rate}")
+        if filter_on not in FILTER_TARGETS:
+            raise TeleopError(
+                f"filter target {filter_on!r} unknown; targets: {', '.join(FILTER_TARGETS)}"
+            )
+        self.mapping = mapping
+        self.master = mapping.master
+        self.slave = mapping.slave
+        self.source = source
+        self.sinks = list(sinks)
+        self.rate = float(rate)
+        self.period = 1.0 / self.rate
+        self.config = safety if safety is not None else SafetyConfig()
+        self.guard = InputGuard(self.master, self.config.input_margin)
+        self.safety = Safety(self.slave, self.config, start)
+        self.filter = filter
+        self.filter_on = filter_on
+        self.arm = arm
+        self.pose_source = pose_source
+        self.status = status
+        self.status_period = status_period
+        self.spin = spin
+        sub = self.master.subspace
+        self._shift = np.asarray(sub.projection * sub.delta_star, dtype=float)
+        self._stop = threading.Event()
+        self.stats = LoopStats(rate=self.rate)
+        self._last_good: float | None = None
+        self._last_pose: float | None = None
+        self._wrist: FloatArray | None = None
+        self._q_master: FloatArray | None = None
+        self._t_master: FloatArray | None = None
+        self._q_arm: FloatArray | None = None if arm is None else arm.q_arm
+        self._perf0 = 0.0
+        self._wall0 = 0.0
+
+    # ------------------------------------------------------------------ clocks
+    def wall(self, perf: float | None = None) -> float:
+        """Wall-clock seconds (time.time() scale) for a ``perf_counter`` reading."""
+        p = time.perf_counter() if perf is None else perf
+        return self._wall0 + (p - self._perf0)
+
+    def stop(self) -> None:
+        """Ask the loop to stop after the current tick (thread- and signal-safe)."""
+        self._stop.set()
+
+    # ------------------------------------------------------------------ one tick
+    def _filter_master(self, q: FloatArray, t: float) -> FloatArray:
+        assert self.filter is not None
+        if self.filter_on != "subspace":
+            return q
+        tm = self.master.subspace.to_subspace(q)
+        tf = self.filter(tm, t)
+        self.stats.filter_lag.append(self.filter.lag)
+        out: FloatArray = q + self._shift @ (tf - tm)
+        return out
+
+    def step(self, t: float) -> Command:
+        """One tick at loop time ``t`` [s since start]; returns the command sent to the sinks."""
+        wall = self._wall0 + t
+        stats = self.stats
+        frame: Frame | None = self.source.poll(wall)
+        target: FloatArray | None = None
+        fresh_stamp: float | None = None
+        if frame is not None:
+            q = self.guard.check(frame.q)
+            if q is not None:
+                if self.filter is not None and self.filter_on == "subspace":
+                    q = self._filter_master(q, t)
+                result = self.mapping.map(q)
+                stats.mapping_clamps += result.clamped
+                target = result.q
+                if self.filter is not None and self.filter_on == "joints":
+                    target = np.clip(self.filter(target, t), self.slave.lower, self.slave.upper)
+                    stats.filter_lag.append(self.filter.lag)
+                self._q_master = q
+                self._t_master = self.master.subspace.to_subspace(q)
+                self._last_good = t
+                fresh_stamp = frame.stamp
+            if frame.wrist is not None and self.pose_source is None:
+                self._wrist = frame.wrist
+                self._last_pose = t
+        if self.pose_source is not None:
+            pose = self.pose_source.poll(wall)
+            if pose is not None and pose.wrist is not None:
+                self._wrist = pose.wrist
+                self._last_pose = t
+        command = self.safety.step(target, t, self._last_good)
+        if (
+            self.arm is not None
+            and self._wrist is not None
+            and self._last_pose is not None
+            and t - self._last_pose < self.config.stale_after
+        ):
+            self._q_arm = self.arm.step(self._wrist, command).q_arm
+            stats.arm_steps += 1
+        issued = self.wall()
+        if fresh_stamp is not None:
+            stats.latency.append(issued - fresh_stamp)
+        out = Command(
+            q=command,
+            t=t,
+            stamp=issued,
+            q_master=self._q_master,
+            t_master=self._t_master,
+            state=self.safety.state,
+            q_arm=self._q_arm,
+        )
+        for sink in self.sinks:
+            sink.send(out)
+        return out
+
+    # ------------------------------------------------------------------ the loop
+    def _sleep_until(self, deadline: float) -> None:
+        remaining = deadline - time.perf_counter()
+        if remaining > self.spin:
+            time.sleep(remaining - self.spin)
+        while time.perf_counter() < deadline:
+            pass
+
+    def _collect(self) -> None:
+        s = self.stats
+        counters = self.source.counters()
+        if self.pose_source is not None:
+            counters.update({f"pose_{k}": v for k, v in self.pose_source.counters().items()})
+        s.source = counters
+        s.frames = counters.get("frames", 0)
+        s.dropped = counters.get("dropped", 0)
+        s.rejected = dict(self.guard.rejected)
+        s.input_clamps = self.guard.clamped
+        s.velocity_clamps = self.safety.velocity_clamped
+        s.limit_clamps = self.safety.limit_clamped
+        s.states = dict(self.safety.state_ticks)
+
+    def run(
+        self,
+        duration: float | None = None,
+        max_steps: int | None = None,
+        handle_signals: bool = True,
+        stop_when_finished: bool = True,
+    ) -> LoopStats:
+        """Run until stopped (module docstring); returns the statistics."""
+        if duration is not None and not duration > 0:
+            raise TeleopError(f"duration must be > 0 s, got {duration}")
+        previous: dict[signal.Signals, Any] = {}
+        if handle_signals and threading.current_thread() is threading.main_thread():
+            for signum in (signal.SIGINT, signal.SIGTERM):
+                previous[signum] = signal.signal(signum, self._on_signal)
+        self._stop.clear()
+        self._perf0 = time.perf_counter()
+        self._wall0 = time.time()
+        stats = self.stats
+        opened: list[Source] = []
+        try:
+            for src in (self.source, self.pose_source):
+                if src is not None:
+                    src.open(self.wall())
+                    opened.append(src)
+            start = time.perf_counter()
+            deadline = start
+            next_status = start + self.status_period
+            while True:
+                if self._stop.is_set():
+                    stats.stopped_by = stats.stopped_by or "stop"
+                    break
+                if max_steps is not None and stats.steps >= max_steps:
+                    stats.stopped_by = "max_steps"
+                    break
+                self._sleep_until(deadline)
+                tick = time.perf_counter()
+                t = tick - start
+                if duration is not None and t >= duration:
+                    stats.stopped_by = "duration"
+                    break
+                self.step(tick - self._perf0)
+                done = time.perf_counter()
+                stats.compute.append(done - tick)
+                stats.steps += 1
+                stats.elapsed = tick - start
+                deadline += self.period
+                if done > deadline + self.period:
+                    stats.overruns += int((done - deadline) / self.period)
+                    deadline = done
+                if stop_when_finished and self.source.finished:
+                    stats.stopped_by = "source finished"
+                    break
+                if self.status is not None and done >= next_status:
+                    next_status = done + self.status_period
+                    self._collect()
+                    self.status.write("\r" + stats.status_line(t, self.safety.state))
+                    self.status.flush()
+        finally:
+            for signum, handler in previous.items():
+                signal.signal(signum, handler)
+            self._collect()
+            if self.status is not None and stats.steps:
+                self.status.write("\r" + stats.status_line(stats.elapsed, self.safety.state) + "\n")
+                self.status.flush()
+            errors: list[BaseException] = []
+            for src in opened:
+                try:
+                    src.close()
+                except Exception as exc:  # close everything, report the first failure
+                    errors.append(exc)
+            summary = stats.to_json()
+            for sink in self.sinks:
+                try:
+                    sink.close(summary)
+                except Exception as exc:
+                    errors.append(exc)
+            if errors and sys.exc_info()[0] is None:
+                raise errors[0]
+        return stats
+
+    def _on_signal(self, signum: int, _frame: object) -> None:
+        self.stats.stopped_by = signal.Signals(signum).name
+        self._stop.set()

@@ -1,0 +1,251 @@
+"""Crash-safe recordings of the live loop, in the formats ``retarget map`` reads.
+
+:class:`ChunkedRecorder` writes a CSV recording (a ``time`` column [s since the loop
+started], then one column per joint, radians or metres) in chunks: the header is written and
+fsynced when the recorder opens; rows are collected and every ``chunk_rows`` rows or
+``chunk_seconds`` seconds handed to a writer thread, which writes the chunk with one
+``os.write`` and fsyncs it. After a crash or ``kill -9`` the file holds every chunk written
+before it; at most the chunk being written (normally the last) is lost, and if that chunk was
+cut mid-line, :func:`read_recording_tolerant` drops the partial last line and reports it.
+
+An ``.npz`` recording cannot be appended to safely (its index is at the end of the file), so
+the rows go to a CSV journal ``FILE.npz.journal.csv`` with the same chunking, converted to
+``FILE.npz`` (atomically) and removed on a clean stop; after a crash the journal is the
+recording, and :func:`read_recording_tolerant` (``FILE.npz``) reads it.
+
+On close, statistics (a JSON object) can be saved beside the recording as ``FILE.stats.json``.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import os
+import queue
+import tempfile
+import threading
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from retarget.errors import RecordingError
+from retarget.recording import (
+    FORMATS,
+    Recording,
+    atomic_path,
+    format_csv,
+    read_csv,
+    read_recording,
+    write_recording,
+)
+
+FloatArray = NDArray[np.float64]
+
+
+def journal_path(path: Path) -> Path:
+    """Where the rows of an ``.npz`` recording go while it is being recorded."""
+    return path.with_name(path.name + ".journal.csv")
+
+
+def stats_path(path: Path) -> Path:
+    """Where the loop statistics of a recording are saved (``FILE.stats.json``)."""
+    return path.with_name(path.name + ".stats.json")
+
+
+def _format_rows(times: FloatArray, q: FloatArray) -> bytes:
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    for t, row in zip(times, q):
+        writer.writerow([repr(float(t)), *(repr(float(v)) for v in row)])
+    return buffer.getvalue().encode("utf-8")
+
+
+def _write_all(fd: int, data: bytes) -> None:
+    view = memoryview(data)
+    while view:
+        written = os.write(fd, view)
+        view = view[written:]
+
+
+class ChunkedRecorder:
+    """Append frames (time [s], joint values) to a CSV or NPZ recording in fsynced chunks.
+
+    ``joint_names`` name the columns; ``clock`` [s] decides when ``chunk_seconds`` passed.
+    Use as a context manager or call :meth:`close`.
+    """
+
+    def __init__(
+        self,
+        path: str | Path,
+        joint_names: Sequence[str],
+        chunk_rows: int = 200,
+        chunk_seconds: float = 0.5,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
+        self.path = Path(path)
+        suffix = self.path.suffix.lower()
+        if suffix not in FORMATS:
+            raise RecordingError(
+                f"{self.path}: unknown recording format {suffix or '(no extension)'!r}; "
+                f"accepted: {', '.join(FORMATS)}"
+            )
+        if chunk_rows < 1 or not chunk_seconds > 0:
+            raise RecordingError("recording chunks need chunk_rows >= 1 and chunk_seconds > 0")
+        self.joint_names = tuple(joint_names)
+        self.is_npz = suffix == ".npz"
+        self.csv_path = journal_path(self.path) if self.is_npz else self.path
+        self.chunk_rows = chunk_rows
+        self.chunk_seconds = chunk_seconds
+        self._clock = clock
+        self.csv_path.parent.mkdir(parents=True, exist_ok=True)
+        self._fd = os.open(self.csv_path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+        header = format_csv(np.zeros((0, len(self.joint_names))), self.joint_names, np.zeros(0))
+        _write_all(self._fd, header.encode("utf-8"))
+        os.fsync(self._fd)
+        self._times: list[float] = []
+        self._rows: list[FloatArray] = []
+        self._last_flush = clock()
+        self._queue: queue.Queue[tuple[FloatArray, FloatArray] | None] = queue.Queue()
+        self._error: BaseException | None = None
+        self._thread = threading.Thread(target=self._writer, name="retarget-recorder", daemon=True)
+        self._thread.start()
+        self.rows_written = 0
+        self.chunks_written = 0
+        self.closed = False
+
+    def _writer(self) -> None:
+        while True:
+            item = self._queue.get()
+            if item is None:
+                return
+            try:
+                _write_all(self._fd, _format_rows(*item))
+                os.fsync(self._fd)
+                self.rows_written += len(item[0])
+                self.chunks_written += 1
+            except OSError as exc:  # reported by the next append/flush/close
+                self._error = exc
+
+    def _check(self) -> None:
+        if self._error is not None:
+            raise RecordingError(f"{self.csv_path}: writing the recording failed: {self._error}")
+
+    def append(self, t: float, q: ArrayLike) -> None:
+        """Add one frame: time ``t`` [s] and joint values ``q`` (n,)."""
+        self._check()
+        self._times.append(float(t))
+        self._rows.append(np.array(q, dtype=float))
+        if (
+            len(self._times) >= self.chunk_rows
+            or self._clock() - self._last_flush >= self.chunk_seconds
+        ):
+            self.flush()
+
+    def flush(self) -> None:
+        """Hand the collected rows to the writer thread (written and fsynced there)."""
+        self._last_flush = self._clock()
+        if not self._times:
+            return
+        self._queue.put((np.array(self._times), np.array(self._rows)))
+        self._times, self._rows = [], []
+
+    def close(self, stats: dict[str, Any] | None = None) -> Path:
+        """Flush, wait for the writer, finish the file (NPZ: convert the journal) and save
+        ``stats`` as ``FILE.stats.json``; returns the recording's path."""
+        if self.closed:
+            return self.path
+        self.flush()
+        self._queue.put(None)
+        self._thread.join()
+        os.close(self._fd)
+        self.closed = True
+        self._check()
+        if self.is_npz:
+            recording, _ = read_recording_tolerant(self.csv_path)
+            write_recording(self.path, recording)
+            self.csv_path.unlink()
+        if stats is not None:
+            with atomic_path(stats_path(self.path)) as tmp:
+                tmp.write_text(json.dumps(stats, indent=2) + "\n", encoding="utf-8")
+        return self.path
+
+    def __enter__(self) -> ChunkedRecorder:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+@dataclass(frozen=True)
+class RecoveryReport:
+    """What :func:`read_recording_tolerant` had to do: ``truncated`` (a partial last line
+    was dropped), ``dropped_bytes``, and ``from_journal`` (an NPZ read from its journal)."""
+
+    truncated: bool = False
+    dropped_bytes: int = 0
+    from_journal: bool = False
+    path: str = ""
+
+    def describe(self) -> str:
+        """One line for the user (empty when nothing was wrong)."""
+        parts = []
+        if self.from_journal:
+            parts.append(f"recording not finished; read its journal {self.path}")
+        if self.truncated:
+            parts.append(f"dropped a truncated last line ({self.dropped_bytes} bytes)")
+        return "; ".join(parts)
+
+
+def _read_csv_tolerant(path: Path, from_journal: bool) -> tuple[Recording, RecoveryReport]:
+    try:
+        data = path.read_bytes()
+    except FileNotFoundError:
+        raise RecordingError(f"{path}: file not found") from None
+    keep = data
+    if data and not data.endswith(b"\n"):
+        keep = data[: data.rfind(b"\n") + 1]
+    truncated = len(keep) != len(data)
+    text = keep.decode("utf-8", errors="strict") if keep else ""
+    lines = text.splitlines()
+    if len(lines) == 1:  # header only: a recording stopped before its first chunk
+        names = next(csv.reader([lines[0]]))
+        joints = tuple(n.strip() for n in names if n.strip() != "time")
+        report = RecoveryReport(truncated, len(data) - len(keep), from_journal, str(path))
+        return Recording(np.zeros((0, len(joints))), joints, np.zeros(0), source=str(path)), report
+    with tempfile.TemporaryDirectory() as folder:
+        clean = Path(folder) / "recording.csv"
+        clean.write_text(text, encoding="utf-8")
+        try:
+            recording = read_csv(clean)
+        except RecordingError as exc:
+            raise RecordingError(str(exc).replace(str(clean), str(path))) from None
+    report = RecoveryReport(truncated, len(data) - len(keep), from_journal, str(path))
+    return (
+        Recording(recording.q, recording.joint_names, recording.time, recording.labels, str(path)),
+        report,
+    )
+
+
+def read_recording_tolerant(path: str | Path) -> tuple[Recording, RecoveryReport]:
+    """Read a recording that may have been cut short by a crash (see the module docstring).
+
+    CSV: a partial last line is dropped and reported. NPZ: read normally, or, if the recording
+    never finished, from its journal. Any other damage raises :class:`RecordingError`.
+    """
+    path = Path(path)
+    if path.suffix.lower() == ".npz":
+        if path.exists():
+            return read_recording(path), RecoveryReport(path=str(path))
+        journal = journal_path(path)
+        if journal.exists():
+            return _read_csv_tolerant(journal, from_journal=True)
+        raise RecordingError(f"{path}: file not found (and no journal {journal.name})")
+    if path.suffix.lower() == ".csv":
+        return _read_csv_tolerant(path, from_journal=False)
+    return read_recording(path), RecoveryReport(path=str(path))

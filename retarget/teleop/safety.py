@@ -1,0 +1,205 @@
+"""Safety of the live loop: input checks on the master side, limits and a watchdog on the slave.
+
+:class:`InputGuard` checks each master frame before it is mapped: a frame with a NaN or Inf
+value, the wrong length, or a value further than ``input_margin`` outside the master's joint
+limits is *rejected* (counted by reason; the loop keeps the last good command). Values within
+the margin are clamped to the limits (counted as input clamps).
+
+:class:`Safety` turns the mapped target into the command sent to the robot, every tick:
+
+* joint limits: the command always lies within the slave's limits;
+* velocity: no joint moves faster than ``velocity_scale`` times its velocity limit (the
+  descriptor's ``velocity_limits``, else the URDF's) [rad/s or m/s]; a tick's step is based
+  on the measured time since the last tick, capped at :data:`MAX_STEP_S`;
+* watchdog: while good frames arrive the command follows the target. When no good frame has
+  arrived for ``stale_after`` seconds the command is held where it is (state ``hold``); after
+  ``safe_after`` seconds it moves to the safe pose (the slave's origin unless given) at
+  ``safe_speed`` times the velocity limits (state ``safe``). The next good frame resumes
+  following (state ``live``), velocity-limited from wherever the command is.
+
+The first command starts from ``start`` (default: the safe pose): the loop assumes the robot
+begins there, and moves from there to the operator's pose at the velocity limit.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from retarget.teleop.errors import TeleopError
+
+if TYPE_CHECKING:
+    from retarget.hand import Hand
+
+FloatArray = NDArray[np.float64]
+MAX_STEP_S = 0.05
+STATES = ("live", "hold", "safe")
+REJECT_REASONS = ("non_finite", "out_of_range", "shape")
+
+
+@dataclass(frozen=True)
+class SafetyConfig:
+    """Safety settings; see the module docstring.
+
+    ``input_margin`` [rad or m]: how far outside the master's limits a value may be before
+    its frame is rejected. ``velocity_scale``: fraction (0, 1] of the velocity limits.
+    ``stale_after``, ``safe_after`` [s]: watchdog times (``stale_after <= safe_after``).
+    ``safe_speed``: fraction (0, 1] of the velocity limits for the move to the safe pose.
+    ``safe_pose``: slave joint values; None = the slave's origin.
+    """
+
+    input_margin: float = 0.5
+    velocity_scale: float = 1.0
+    stale_after: float = 0.25
+    safe_after: float = 2.0
+    safe_speed: float = 0.2
+    safe_pose: tuple[float, ...] | None = None
+
+    def __post_init__(self) -> None:
+        checks = (
+            ("input_margin", self.input_margin >= 0),
+            ("velocity_scale", 0 < self.velocity_scale <= 1),
+            ("stale_after", self.stale_after > 0),
+            ("safe_after", self.safe_after >= self.stale_after),
+            ("safe_speed", 0 < self.safe_speed <= 1),
+        )
+        for name, ok in checks:
+            value = getattr(self, name)
+            if not (math.isfinite(value) and ok):
+                raise TeleopError(
+                    f"safety option {name}={value!r} is invalid: input_margin >= 0, "
+                    "0 < velocity_scale <= 1, stale_after > 0, safe_after >= stale_after, "
+                    "0 < safe_speed <= 1"
+                )
+
+
+@dataclass
+class InputGuard:
+    """Checks master frames: reject non-finite, malformed and far out-of-range frames."""
+
+    master: Hand
+    margin: float = 0.5
+    rejected: dict[str, int] = field(default_factory=lambda: dict.fromkeys(REJECT_REASONS, 0))
+    clamped: int = 0
+    last_reason: str = ""
+
+    def check(self, q: ArrayLike) -> FloatArray | None:
+        """The frame clamped to the master's limits, or None if it is rejected."""
+        arr = np.asarray(q, dtype=float)
+        if arr.shape != (self.master.n,):
+            self._reject("shape", f"expected {self.master.n} values, got {arr.shape}")
+            return None
+        if not np.isfinite(arr).all():
+            bad = int(np.argmax(~np.isfinite(arr)))
+            self._reject("non_finite", f"{self.master.joint_names[bad]} = {arr[bad]}")
+            return None
+        lower, upper = self.master.lower, self.master.upper
+        far = (arr < lower - self.margin) | (arr > upper + self.margin)
+        if far.any():
+            k = int(np.argmax(far))
+            self._reject(
+                "out_of_range",
+                f"{self.master.joint_names[k]} = {arr[k]:.4g} outside "
+                f"[{lower[k]:.4g}, {upper[k]:.4g}] by more than {self.margin}",
+            )
+            return None
+        out = np.minimum(np.maximum(arr, lower), upper)
+        self.clamped += int(np.count_nonzero(out != arr))
+        return out
+
+    def _reject(self, reason: str, detail: str) -> None:
+        self.rejected[reason] += 1
+        self.last_reason = f"{reason}: {detail}"
+
+    @property
+    def rejected_total(self) -> int:
+        """Frames rejected for any reason."""
+        return sum(self.rejected.values())
+
+
+class Safety:
+    """Limits, velocity limiting and the watchdog for one slave hand (module docstring)."""
+
+    def __init__(
+        self,
+        slave: Hand,
+        config: SafetyConfig | None = None,
+        start: ArrayLike | None = None,
+    ) -> None:
+        self.slave = slave
+        self.config = config if config is not None else SafetyConfig()
+        safe = (
+            np.array(self.config.safe_pose, dtype=float)
+            if self.config.safe_pose is not None
+            else np.array(slave.origin, dtype=float)
+        )
+        if safe.shape != (slave.n,) or not np.all(np.isfinite(safe)):
+            raise TeleopError(
+                f"safe pose for {slave.name!r}: expected {slave.n} finite values, got {safe.shape}"
+            )
+        if np.any((safe < slave.lower - 1e-9) | (safe > slave.upper + 1e-9)):
+            raise TeleopError(f"safe pose for {slave.name!r} is outside the joint limits")
+        self.safe_pose = safe
+        velocity = np.array(slave.velocity_limits, dtype=float)
+        bad = ~np.isfinite(velocity) | (velocity <= 0)
+        if bad.any():
+            joint = slave.joint_names[int(np.argmax(bad))]
+            raise TeleopError(
+                f"{slave.name}: joint {joint!r} has no usable velocity limit "
+                f"({velocity[np.argmax(bad)]}); give velocity_limits in its descriptor"
+            )
+        self.velocity = velocity * self.config.velocity_scale
+        first = self.safe_pose if start is None else np.asarray(start, dtype=float)
+        self.command: FloatArray = np.clip(first, slave.lower, slave.upper)
+        self.target: FloatArray = self.command.copy()
+        self.state = "live"
+        self.velocity_clamped = 0
+        self.limit_clamped = 0
+        self.state_ticks = dict.fromkeys(STATES, 0)
+        self._t: float | None = None
+
+    def step(self, target: FloatArray | None, now: float, last_good: float | None) -> FloatArray:
+        """The command for this tick [rad or m], (n,).
+
+        ``target``: the mapped slave values of a good frame received this tick, else None;
+        ``now``: the loop clock [s]; ``last_good``: when the last good frame arrived (None:
+        never).
+        """
+        cfg = self.config
+        age = math.inf if last_good is None else now - last_good
+        speed = self.velocity
+        if target is not None:
+            self.target = np.asarray(target, dtype=float)
+            self.state = "live"
+            goal = self.target
+        elif age >= cfg.safe_after:
+            self.state = "safe"
+            goal = self.safe_pose
+            speed = self.velocity * cfg.safe_speed
+        elif age >= cfg.stale_after:
+            self.state = "hold"
+            goal = self.command
+        else:
+            self.state = "live"
+            goal = self.target
+        self.state_ticks[self.state] += 1
+        dt = 0.0 if self._t is None else min(max(now - self._t, 0.0), MAX_STEP_S)
+        self._t = now
+        reach = speed * dt
+        delta = goal - self.command
+        limited = np.abs(delta) > reach
+        if self.state != "hold":
+            self.velocity_clamped += int(np.count_nonzero(limited))
+        step = np.clip(delta, -reach, reach)
+        command = self.command + step
+        lower, upper = self.slave.lower, self.slave.upper
+        outside = (command < lower) | (command > upper)
+        if outside.any():
+            self.limit_clamped += int(np.count_nonzero(outside))
+            command = np.minimum(np.maximum(command, lower), upper)
+        self.command = command
+        return command.copy()

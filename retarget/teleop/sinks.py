@@ -1,0 +1,169 @@
+"""Sinks of the live loop: each receives every :class:`Command` the loop issues.
+
+* :class:`RecordingSink`: the commands (or the master input) as a crash-safe recording in the
+  formats ``retarget map`` reads (:mod:`retarget.teleop.recorder`), statistics beside it;
+* :class:`ZmqPublisher`: slave joint commands over ZeroMQ (PUB, JSON in the format of
+  :mod:`retarget.teleop.messages`: ``names``, ``values``, ``stamp``, ``state``) for a robot
+  driver on another machine;
+* :class:`ViewerSink`: the meshcat pair viewer (:class:`retarget.viewer.PairViewer`), updated
+  at most ``rate`` times a second so that drawing never slows the loop;
+* :class:`CallbackSink`: any callable, for the Python API.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from retarget.teleop.errors import TeleopError
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class Command:
+    """What the loop issued at one tick.
+
+    ``q``: slave joint command (n_slave,) [rad or m], safe; ``t``: loop time [s since start];
+    ``stamp``: wall time it was issued [s, time.time()]; ``q_master``: the master frame it
+    came from (after the input guard; None before the first good frame); ``t_master``: its
+    subspace coordinates (3,) or None; ``state``: the watchdog state (live / hold / safe);
+    ``q_arm``: arm joint command when following a wrist (else None).
+    """
+
+    q: FloatArray
+    t: float
+    stamp: float
+    q_master: FloatArray | None
+    t_master: FloatArray | None
+    state: str
+    q_arm: FloatArray | None = None
+
+
+class Sink(ABC):
+    """A consumer of commands."""
+
+    @abstractmethod
+    def send(self, command: Command) -> None:
+        """Take one command (must not block for long)."""
+
+    def close(self, stats: dict[str, Any] | None = None) -> None:
+        """Finish (flush files, close sockets); ``stats`` are the loop statistics."""
+
+
+class CallbackSink(Sink):
+    """Calls ``function(command)`` for every command."""
+
+    def __init__(self, function: Callable[[Command], None]) -> None:
+        self.function = function
+
+    def send(self, command: Command) -> None:
+        self.function(command)
+
+
+class RecordingSink(Sink):
+    """Record the commands (``what="command"``: a ``time`` column and the slave's joints) or
+    the master input (``what="input"``: the master's joints; ticks without a good frame are
+    left out) to ``path`` (.csv or .npz), in fsynced chunks; on close the loop statistics are
+    saved as ``FILE.stats.json``."""
+
+    def __init__(
+        self,
+        path: str | Path,
+        joint_names: Sequence[str],
+        what: str = "command",
+        chunk_rows: int = 200,
+        chunk_seconds: float = 0.5,
+    ) -> None:
+        from retarget.teleop.recorder import ChunkedRecorder
+
+        if what not in ("command", "input"):
+            raise TeleopError(f"recording sink: what must be 'command' or 'input', got {what!r}")
+        self.what = what
+        self.recorder = ChunkedRecorder(path, joint_names, chunk_rows, chunk_seconds)
+        self._last_master: FloatArray | None = None
+
+    @property
+    def path(self) -> Path:
+        """The recording's path."""
+        return self.recorder.path
+
+    def send(self, command: Command) -> None:
+        if self.what == "command":
+            self.recorder.append(command.t, command.q)
+        elif command.q_master is not None and command.q_master is not self._last_master:
+            self.recorder.append(command.t, command.q_master)
+            self._last_master = command.q_master
+
+    def close(self, stats: dict[str, Any] | None = None) -> None:
+        self.recorder.close(stats)
+
+
+class ZmqPublisher(Sink):
+    """Publish slave commands on a ZeroMQ PUB socket bound to ``address``
+    (``tcp://*:5556``, ``tcp://127.0.0.1:5556``). ``joint_names``: the slave's joints."""
+
+    def __init__(self, address: str, joint_names: Sequence[str]) -> None:
+        import zmq
+
+        self.address = address
+        self.joint_names = tuple(joint_names)
+        self._socket: Any = zmq.Context.instance().socket(zmq.PUB)
+        self._socket.setsockopt(zmq.LINGER, 0)
+        self._socket.setsockopt(zmq.SNDHWM, 100)
+        try:
+            self._socket.bind(address)
+        except zmq.ZMQError as exc:
+            self._socket.close()
+            raise TeleopError(
+                f"cannot publish on {address}: {exc}; give a free tcp://HOST:PORT"
+            ) from None
+        self.sent = 0
+
+    def send(self, command: Command) -> None:
+        import zmq
+
+        from retarget.teleop.messages import encode_message
+
+        data = encode_message(self.joint_names, command.q, command.stamp, state=command.state)
+        try:
+            self._socket.send(data, zmq.NOBLOCK)
+            self.sent += 1
+        except zmq.Again:  # no subscriber keeping up: drop, never block the loop
+            pass
+
+    def close(self, stats: dict[str, Any] | None = None) -> None:
+        self._socket.close(linger=0)
+
+
+class ViewerSink(Sink):
+    """Show master and slave in a :class:`retarget.viewer.PairViewer` (or anything with
+    ``update(q_master, q_slave, q_arm=None, t_master=None)``) at most ``rate`` [Hz]."""
+
+    def __init__(self, viewer: Any, rate: float = 30.0, close_viewer: bool = True) -> None:
+        if not rate > 0:
+            raise TeleopError(f"viewer rate must be > 0 Hz, got {rate}")
+        self.viewer = viewer
+        self.period = 1.0 / rate
+        self.close_viewer = close_viewer
+        self._next = -1.0
+        self.updates = 0
+
+    def send(self, command: Command) -> None:
+        if command.t < self._next or command.q_master is None:
+            return
+        self._next = command.t + self.period
+        self.viewer.update(command.q_master, command.q, command.q_arm, command.t_master)
+        self.updates += 1
+
+    def close(self, stats: dict[str, Any] | None = None) -> None:
+        if self.close_viewer:
+            close = getattr(self.viewer, "close", None)
+            if callable(close):
+                close()
