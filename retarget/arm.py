@@ -105,9 +105,12 @@ def inverse_transform(T: FloatArray) -> FloatArray:
 
 
 def rotation_angle(R: FloatArray) -> float:
-    """The angle [rad] of a rotation matrix (0..pi)."""
+    """The angle [rad] of a rotation matrix (0..pi), accurate near 0 and near pi."""
     c = (R[0, 0] + R[1, 1] + R[2, 2] - 1.0) / 2.0
-    return math.acos(min(1.0, max(-1.0, c)))
+    s = 0.5 * math.sqrt(
+        (R[2, 1] - R[1, 2]) ** 2 + (R[0, 2] - R[2, 0]) ** 2 + (R[1, 0] - R[0, 1]) ** 2
+    )
+    return math.atan2(s, c)
 
 
 def _load(hand: str | Hand, registry: RegistryArg) -> Hand:
