@@ -469,6 +469,10 @@ class ArmFollower:
         ]
         limited = np.array([bool(mj.jnt_limited[j]) for j in hand_joints], dtype=bool)
         ranges = np.array([mj.jnt_range[j] for j in hand_joints]).reshape(-1, 2)
+        full_names = list(mounted.full_joint_names) if mounted else []
+        self._hand_actuated = np.array(
+            [full_names.index(j) for j in (mounted.joint_names if mounted else ())], dtype=int
+        )
         self._hand_low = np.where(limited, ranges[:, 0], -np.inf)
         self._hand_high = np.where(limited, ranges[:, 1], np.inf)
 
@@ -538,7 +542,7 @@ class ArmFollower:
         if self.hand is None:
             return np.zeros(0)
         full = self.configuration.data.qpos[self._hand_qpos]
-        return np.array(full[self.hand._actuated_index])
+        return np.array(full[self._hand_actuated])
 
     def palm_pose(self) -> FloatArray:
         """``T_base_palm`` (4, 4) [m] at the current configuration (MuJoCo FK)."""
