@@ -113,9 +113,13 @@ def test_unreachable_target_gives_closest_pose_within_limits(ur5: retarget.hand.
     goal = follower.palm_pose()
     goal[:3, 3] += np.array([3.0, 0.0, 0.0])
     hits = 0
+    previous = follower.q_arm
     for _ in range(300):
         result = follower.step(goal)
         hits += result.limit_hits
+        # the velocity limit holds in every step
+        assert np.all(np.abs(result.q_arm - previous) <= follower.velocity_limits * 0.01 + 1e-9)
+        previous = result.q_arm
         assert np.all(np.isfinite(result.q_arm))
         assert np.all(result.q_arm >= ur5.lower) and np.all(result.q_arm <= ur5.upper)
     assert result.position_error_m > 2.0
