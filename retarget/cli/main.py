@@ -20,6 +20,8 @@ COMMAND_MODULES: tuple[str, ...] = (
     "retarget.cli.calibrate",
     "retarget.cli.demo",
     "retarget.cli.follow",
+    "retarget.cli.teleop",
+    "retarget.cli.view",
 )
 
 
