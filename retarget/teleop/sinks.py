@@ -71,7 +71,8 @@ class RecordingSink(Sink):
     """Record the commands (``what="command"``: a ``time`` column and the slave's joints) or
     the master input (``what="input"``: the master's joints; ticks without a good frame are
     left out) to ``path`` (.csv or .npz), in fsynced chunks; on close the loop statistics are
-    saved as ``FILE.stats.json``."""
+    saved as ``FILE.stats.json``. ``arm_names``: with an arm, command rows start with the arm's
+    joints (columns ``arm_names`` then ``joint_names``)."""
 
     def __init__(
         self,
@@ -80,13 +81,16 @@ class RecordingSink(Sink):
         what: str = "command",
         chunk_rows: int = 200,
         chunk_seconds: float = 0.5,
+        arm_names: Sequence[str] = (),
     ) -> None:
         from retarget.teleop.recorder import ChunkedRecorder
 
         if what not in ("command", "input"):
             raise TeleopError(f"recording sink: what must be 'command' or 'input', got {what!r}")
         self.what = what
-        self.recorder = ChunkedRecorder(path, joint_names, chunk_rows, chunk_seconds)
+        self.arm_names = tuple(arm_names) if what == "command" else ()
+        names = (*self.arm_names, *joint_names)
+        self.recorder = ChunkedRecorder(path, names, chunk_rows, chunk_seconds)
         self._last_master: FloatArray | None = None
 
     @property
@@ -96,7 +100,12 @@ class RecordingSink(Sink):
 
     def send(self, command: Command) -> None:
         if self.what == "command":
-            self.recorder.append(command.t, command.q)
+            if self.arm_names:
+                if command.q_arm is None:
+                    raise TeleopError("recording sink: arm columns requested, but no arm command")
+                self.recorder.append(command.t, np.concatenate([command.q_arm, command.q]))
+            else:
+                self.recorder.append(command.t, command.q)
         elif command.q_master is not None and command.q_master is not self._last_master:
             self.recorder.append(command.t, command.q_master)
             self._last_master = command.q_master
@@ -107,13 +116,17 @@ class RecordingSink(Sink):
 
 class ZmqPublisher(Sink):
     """Publish slave commands on a ZeroMQ PUB socket bound to ``address``
-    (``tcp://*:5556``, ``tcp://127.0.0.1:5556``). ``joint_names``: the slave's joints."""
+    (``tcp://*:5556``, ``tcp://127.0.0.1:5556``). ``joint_names``: the slave's joints;
+    ``arm_names``: with an arm, its joints come first in each message."""
 
-    def __init__(self, address: str, joint_names: Sequence[str]) -> None:
+    def __init__(
+        self, address: str, joint_names: Sequence[str], arm_names: Sequence[str] = ()
+    ) -> None:
         import zmq
 
         self.address = address
-        self.joint_names = tuple(joint_names)
+        self.arm_names = tuple(arm_names)
+        self.joint_names = (*self.arm_names, *joint_names)
         self._socket: Any = zmq.Context.instance().socket(zmq.PUB)
         self._socket.setsockopt(zmq.LINGER, 0)
         self._socket.setsockopt(zmq.SNDHWM, 100)
@@ -131,7 +144,12 @@ class ZmqPublisher(Sink):
 
         from retarget.teleop.messages import encode_message
 
-        data = encode_message(self.joint_names, command.q, command.stamp, state=command.state)
+        values = command.q
+        if self.arm_names:
+            if command.q_arm is None:
+                raise TeleopError("zmq publisher: arm joints requested, but no arm command")
+            values = np.concatenate([command.q_arm, command.q])
+        data = encode_message(self.joint_names, values, command.stamp, state=command.state)
         try:
             self._socket.send(data, zmq.NOBLOCK)
             self.sent += 1

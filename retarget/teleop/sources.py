@@ -36,7 +36,6 @@ from typing import TYPE_CHECKING, Any, ClassVar, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from retarget.errors import RetargetError
 from retarget.recording import Recording
 from retarget.subspace import limit_extremes
 from retarget.teleop.errors import SourceError, TeleopError
@@ -44,6 +43,7 @@ from retarget.teleop.messages import MALFORMED_REASONS, MAX_BYTES, MessageError,
 
 if TYPE_CHECKING:
     from retarget.hand import Hand
+    from retarget.poses import PoseStream
     from retarget.teleop.cyberglove import GloveCalibration
     from retarget.teleop.layouts import DeviceLayout, LayoutMapper
 
@@ -101,10 +101,67 @@ def recording_columns(recording: Recording, master: Hand) -> FloatArray:
     return np.asarray(recording.q[:, [names.index(j) for j in master.joint_names]], dtype=float)
 
 
-class ReplaySource(Source):
-    """Replay a recording: at its own timing times ``speed`` (from the first poll), or one frame
-    per poll when ``speed`` is 0 (as fast as the loop runs). ``loop`` restarts at the end.
-    Recordings without a time column play at ``rate`` [Hz]."""
+class _TimedReplay(Source):
+    """Replays frames at times ``time`` (T,) [s]: at their own timing times ``speed`` (from
+    :meth:`open`), or one frame per poll when ``speed`` is 0. ``loop`` restarts at the end."""
+
+    def __init__(self, time_s: FloatArray, speed: float, loop: bool, what: str) -> None:
+        super().__init__()
+        if not (math.isfinite(speed) and speed >= 0):
+            raise TeleopError(f"replay speed must be >= 0 (0 = as fast as possible), got {speed}")
+        if len(time_s) == 0:
+            raise SourceError(f"{what}: nothing to replay (no frames)")
+        self.time = np.asarray(time_s, dtype=float) - float(time_s[0])
+        self.speed = speed
+        self.loop = loop
+        self._start = 0.0
+        self._index = -1
+        self._offset = 0.0
+
+    def open(self, now: float) -> None:
+        self._start = now
+        self._index = -1
+        self._offset = 0.0
+
+    @abstractmethod
+    def _frame(self, index: int, stamp: float) -> Frame:
+        """The frame at ``index`` with ``stamp``."""
+
+    def poll(self, now: float) -> Frame | None:
+        if self.finished:
+            return None
+        last = len(self.time) - 1
+        if self.speed == 0:
+            index = self._index + 1
+            stamp = now
+        else:
+            elapsed = (now - self._start) * self.speed - self._offset
+            if self.loop and elapsed > self.time[-1]:
+                step = self.time[1] - self.time[0] if last > 0 else 0.01
+                period = self.time[-1] + step
+                self.dropped += max(0, last - self._index)
+                self._offset += period
+                self._index = -1
+                elapsed -= period
+            index = int(np.searchsorted(self.time, elapsed, side="right")) - 1
+            if index <= self._index:
+                return None
+            self.dropped += index - self._index - 1
+            stamp = self._start + (self.time[index] + self._offset) / self.speed
+        self._index = index
+        if index == last:
+            if not self.loop:
+                self.finished = True
+            elif self.speed == 0:
+                self._index = -1
+        self.frames += 1
+        return self._frame(index, stamp)
+
+
+class ReplaySource(_TimedReplay):
+    """Replay a recording of master joint values: at its own timing times ``speed``, or one
+    frame per poll when ``speed`` is 0 (as fast as the loop runs); ``loop`` restarts at the
+    end. Recordings without a time column play at ``rate`` [Hz]."""
 
     name = "replay"
 
@@ -116,55 +173,64 @@ class ReplaySource(Source):
         loop: bool = False,
         rate: float = 100.0,
     ) -> None:
+        q = recording_columns(recording, master)
+        t = recording.time if recording.time is not None else np.arange(len(q)) / rate
+        super().__init__(np.asarray(t, dtype=float), speed, loop, recording.source)
+        self.q = q
+
+    def _frame(self, index: int, stamp: float) -> Frame:
+        return Frame(self.q[index], stamp)
+
+
+class PoseReplaySource(_TimedReplay):
+    """Replay wrist poses (a :class:`retarget.poses.PoseStream`, e.g. read from a wrist-pose
+    CSV) as frames carrying only ``wrist`` = ``T_tracker_wrist``; timing as
+    :class:`ReplaySource`."""
+
+    name = "pose-replay"
+
+    def __init__(self, poses: PoseStream, speed: float = 1.0, loop: bool = False) -> None:
+        super().__init__(poses.time, speed, loop, poses.source)
+        self.matrices = poses.matrices()
+
+    def _frame(self, index: int, stamp: float) -> Frame:
+        return Frame(np.zeros(0), stamp, self.matrices[index])
+
+
+class SyntheticPoseSource(Source):
+    """A scripted wrist: a slow horizontal circle of ``radius`` [m] every ``period`` [s]
+    about ``center`` [m] in the tracker frame, palm down; a fresh pose at every poll."""
+
+    name = "synthetic-pose"
+
+    def __init__(
+        self,
+        radius: float = 0.05,
+        period: float = 4.0,
+        center: Sequence[float] = (0.45, 0.1, 1.05),
+    ) -> None:
         super().__init__()
-        if not (math.isfinite(speed) and speed >= 0):
-            raise TeleopError(f"replay speed must be >= 0 (0 = as fast as possible), got {speed}")
-        self.q = recording_columns(recording, master)
-        if len(self.q) == 0:
-            raise SourceError(f"{recording.source}: the recording has no frames to replay")
-        t = recording.time if recording.time is not None else np.arange(len(self.q)) / rate
-        self.time = np.asarray(t, dtype=float) - float(t[0])
-        self.speed = speed
-        self.loop = loop
+        self.radius = radius
+        self.period = period
+        self.center = np.array(center, dtype=float)
         self._start = 0.0
-        self._index = -1
-        self._offset = 0.0
 
     def open(self, now: float) -> None:
         self._start = now
-        self._index = -1
+
+    def at(self, t: float) -> FloatArray:
+        """``T_tracker_wrist`` (4, 4) at ``t`` [s] after the start."""
+        angle = 2 * math.pi * t / self.period
+        pose = np.eye(4)
+        pose[:3, :3] = np.diag([1.0, -1.0, -1.0])
+        pose[:3, 3] = self.center + self.radius * np.array(
+            [math.cos(angle) - 1, math.sin(angle), 0.0]
+        )
+        return pose
 
     def poll(self, now: float) -> Frame | None:
-        if self.finished:
-            return None
-        if self.speed == 0:
-            index = self._index + 1
-            stamp = now
-        else:
-            elapsed = (now - self._start) * self.speed - self._offset
-            if self.loop and elapsed > self.time[-1]:
-                period = self.time[-1] + (
-                    self.time[1] - self.time[0] if len(self.time) > 1 else 0.01
-                )
-                self._offset += period
-                self.dropped += max(0, len(self.time) - 1 - self._index)
-                self._index = -1
-                elapsed -= period
-            index = int(np.searchsorted(self.time, elapsed, side="right")) - 1
-            if index <= self._index:
-                return None
-            self.dropped += index - self._index - 1
-            stamp = self._start + (self.time[index] + self._offset) / self.speed
-        if index >= len(self.q):
-            self.finished = True
-            return None
-        self._index = index
-        if index == len(self.q) - 1 and not self.loop:
-            self.finished = True
-        elif index == len(self.q) - 1 and self.speed == 0:
-            self._index = -1
         self.frames += 1
-        return Frame(self.q[index], stamp)
+        return Frame(np.zeros(0), now, self.at(now - self._start))
 
 
 class SyntheticSource(Source):
@@ -696,6 +762,28 @@ def open_source(
     )
 
 
+POSE_SOURCE_KINDS = ("replay:POSES.csv", "synthetic", "zmq://HOST:PORT")
+
+
+def open_pose_source(spec: str, speed: float = 1.0, max_bytes: int = MAX_BYTES) -> Source:
+    """A wrist-pose source from its spec: ``replay:POSES.csv`` (a wrist-pose CSV, see
+    :mod:`retarget.poses`), ``synthetic`` (:class:`SyntheticPoseSource`) or ``zmq://HOST:PORT``
+    (messages with a ``wrist`` field)."""
+    kind, _, rest = spec.partition(":")
+    if spec == "synthetic":
+        return SyntheticPoseSource()
+    if kind == "replay" and rest:
+        from retarget.poses import read_poses
+
+        return PoseReplaySource(read_poses(rest), speed=speed)
+    if kind == "zmq" and rest.startswith("//"):
+        host, _, port = rest[2:].rpartition(":")
+        if not host or not port.isdigit():
+            raise SourceError(f"pose source {spec!r}: expected zmq://HOST:PORT")
+        return ZmqSource(f"tcp://{host}:{port}", (), max_bytes, pose_only=True)
+    raise SourceError(f"unknown pose source {spec!r}; pose sources: {', '.join(POSE_SOURCE_KINDS)}")
+
+
 def wall_clock() -> float:
     """The clock of frame stamps [s since the epoch]."""
     return time.time()
@@ -706,12 +794,14 @@ __all__ = [
     "Frame",
     "GamepadSource",
     "KeyboardSource",
+    "PoseReplaySource",
     "ReplaySource",
-    "RetargetError",
     "ScriptedKeys",
     "Source",
     "SubspaceSource",
+    "SyntheticPoseSource",
     "SyntheticSource",
     "ZmqSource",
+    "open_pose_source",
     "open_source",
 ]
