@@ -28,6 +28,7 @@ from retarget.errors import (
 __version__ = "0.1.0"
 
 __all__ = [
+    "ArmFollower",
     "CalibrationError",
     "DescriptorError",
     "InputError",
@@ -48,6 +49,7 @@ _LAZY = {
     "load_hand": "retarget.api",
     "mapping": "retarget.api",
     "add_robot": "retarget.registry",
+    "ArmFollower": "retarget.arm",
 }
 
 
