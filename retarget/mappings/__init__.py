@@ -11,6 +11,8 @@ from retarget.errors import MappingError, close_matches
 
 METHODS: dict[str, str] = {
     "subspace": "retarget.mappings.subspace:SubspaceMapping",
+    "joint": "retarget.mappings.joint:JointMapping",
+    "fingertip": "retarget.mappings.fingertip:FingertipMapping",
 }
 
 

@@ -1,0 +1,422 @@
+"""Fingertip mapping (the paper's baseline 2): place the robot's fingertips where the human's
+are, relative to the palm, scaled, then solve the robot's joints with mink.
+
+Per frame: human fingertip positions in the human hand frame (from the master hand's forward
+kinematics of its joint values, or from 21 MediaPipe keypoints, :mod:`retarget.keypoints`) ->
+``p_robot = scale * R_human_robot @ p_human`` -> targets in the MuJoCo world frame
+(``T_world_palm`` composed with the palm-frame target) -> :class:`FingertipIK`: a position-only
+mink FrameTask per mapped fingertip, a PostureTask toward the slave's origin, ConfigurationLimit,
+mimic joints held by an equality constraint, a few QP steps (solver daqp) warm-started from the
+previous frame. Unreachable targets give the closest reachable pose; the per-frame residual (the
+largest fingertip distance to its target, metres) is reported in ``MappingResult.residual``.
+
+Every shipped hand's palm frame follows one convention (origin at the wrist / palm base, +z
+toward the middle finger, +y toward the thumb on a right hand and away from it on a left hand,
++x = y x z out of the palm), so ``R_human_robot`` is the identity; a descriptor may override it
+with ``[fingertip] rotation_rpy``. When the master and slave are of opposite sides the
+y axis is mirrored (thumb side stays thumb side).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping as MappingABC
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from retarget.descriptor import HUMAN_FINGERS
+from retarget.errors import InputError, MappingError, choice_list
+from retarget.kinematics import kinematics, mujoco_twin
+from retarget.mappings.base import FloatArray, Mapping, MappingResult, clamp_counts
+
+if TYPE_CHECKING:
+    from retarget.hand import Hand
+
+DEFAULT_SCALE = 1.5
+_LIMIT_SLACK = 1e-6  # [rad or m]: limit overshoot of the QP solution that is not a clamp
+
+
+def rpy_matrix(rpy: ArrayLike) -> FloatArray:
+    """R = Rz(yaw) Ry(pitch) Rx(roll) (the URDF convention), rpy in radians."""
+    r, p, y = (float(v) for v in np.asarray(rpy, dtype=float).reshape(3))
+    cr, sr, cp, sp, cy, sy = (
+        math.cos(r),
+        math.sin(r),
+        math.cos(p),
+        math.sin(p),
+        math.cos(y),
+        math.sin(y),
+    )
+    return np.array(
+        [
+            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+            [-sp, cp * sr, cp * cr],
+        ]
+    )
+
+
+class FingertipIK:
+    """Position IK of a hand's fingertips in its palm frame, with mink on the MuJoCo twin.
+
+    ``keys``: the fingertip keys solved for (default: all of the hand's). Targets are palm-frame
+    positions [m], one row per key. The solver keeps its configuration between calls (warm
+    start); :meth:`reset` returns it to the hand's origin.
+
+    Options: ``max_iterations`` QP steps per frame (each one mink ``solve_ik`` + integration),
+    stopping early once every fingertip is within ``tolerance`` [m] of its target, a step
+    moves no joint by more than ``step_tolerance`` [rad or m], or a step leaves the largest
+    fingertip error above ``stall_ratio`` times the previous one ``stall_steps`` times in a row
+    (an unreachable target's closest pose reached); ``position_cost`` [cost]/[m] of
+    the fingertip tasks, ``posture_cost`` [cost]/[rad] of the pull toward the origin,
+    ``damping`` the Levenberg-Marquardt damping of the QP, ``lm_damping`` the fingertip tasks'
+    error-scaled damping (steadies the steps toward unreachable targets), ``solver`` the
+    qpsolvers backend.
+    Joint limits give the problem local minima (a thumb driven into a limit from the wrong
+    side): with ``restarts`` > 0 a frame still more than ``restart_threshold`` [m] off after
+    its steps is solved again from up to that many other starts (the mid-range pose, then
+    seeded random poses within the limits) and the best result kept. Off by default: a stream
+    warm-starts from the previous frame, and restarts would make it jump between solutions.
+    Joints that move the palm itself (the human wrist) cannot change palm-relative positions
+    and are frozen at the origin.
+    """
+
+    def __init__(
+        self,
+        hand: Hand,
+        keys: Sequence[str] | None = None,
+        *,
+        max_iterations: int = 20,
+        tolerance: float = 1e-4,
+        step_tolerance: float = 1e-5,
+        position_cost: float = 1.0,
+        posture_cost: float = 1e-4,
+        damping: float = 1e-6,
+        lm_damping: float = 1.0,
+        solver: str = "daqp",
+        stall_ratio: float = 0.98,
+        stall_steps: int = 2,
+        restarts: int = 0,
+        restart_threshold: float = 1e-3,
+    ) -> None:
+        import mink
+
+        self._mink = mink
+        self.hand = hand
+        kin = kinematics(hand)
+        self.keys: tuple[str, ...] = tuple(keys) if keys is not None else kin.tip_keys
+        if not self.keys:
+            raise MappingError(
+                f"hand {hand.name!r} has no fingertip frames to solve for; name them in its "
+                "descriptor's [frames.fingertips]"
+            )
+        frames = [hand.fingertip_frames[k] for k in self.keys if kin.tip_index(k) >= 0]
+        self.twin = twin = mujoco_twin(hand)
+        model = twin.model
+        if max_iterations < 1:
+            raise MappingError(f"max_iterations must be >= 1, got {max_iterations}")
+        self.max_iterations = int(max_iterations)
+        self.tolerance = float(tolerance)
+        self.step_tolerance = float(step_tolerance)
+        self.damping = float(damping)
+        self.solver = solver
+        self.stall_ratio = float(stall_ratio)
+        self.stall_steps = int(stall_steps)
+        self.restarts = int(restarts)
+        self.restart_threshold = float(restart_threshold)
+        rng = np.random.default_rng(0)
+        self._starts = [
+            np.asarray(hand.mid_range),
+            *rng.uniform(hand.lower, hand.upper, size=(max(self.restarts - 1, 0), hand.n)),
+        ]
+        self._origin_qpos = twin.qpos(hand.origin)
+        self.configuration = mink.Configuration(model, self._origin_qpos.copy())
+        self._tip_bodies = np.array([twin.body(f) for f in frames], dtype=int)
+        self.tasks = [
+            mink.FrameTask(
+                f, "body", position_cost=position_cost, orientation_cost=0.0, lm_damping=lm_damping
+            )
+            for f in frames
+        ]
+        posture = mink.PostureTask(model, cost=posture_cost)
+        posture.set_target(self._origin_qpos)
+        self._all_tasks = [*self.tasks, posture]
+        self.limits = [mink.ConfigurationLimit(model)]
+        constraints: list[Any] = []
+        if model.neq > 0:
+            constraints.append(mink.EqualityConstraintTask(model, cost=1.0))
+        frozen = twin.ancestor_dofs(kin.palm_frame)
+        self._frozen_qpos = np.array(
+            [
+                int(model.jnt_qposadr[j])
+                for j in range(model.njnt)
+                if int(model.jnt_dofadr[j]) in frozen
+            ],
+            dtype=int,
+        )
+        if frozen:
+            constraints.append(mink.DofFreezingTask(model, dof_indices=frozen))
+        self.constraints = constraints or None
+        data = self.configuration.data
+        palm = twin.body(kin.palm_frame)
+        self._R_world_palm = data.xmat[palm].reshape(3, 3).copy()
+        self._p_world_palm = data.xpos[palm].copy()
+        self._targets = np.zeros((len(self.keys), 3))
+        self._wxyz_xyz = np.zeros(7)
+        self.iterations = 0
+
+    @property
+    def transform_palm_to_world(self) -> FloatArray:
+        """The palm frame in the MuJoCo world frame (fixed: palm-moving joints are frozen)."""
+        T = np.eye(4)
+        T[:3, :3], T[:3, 3] = self._R_world_palm, self._p_world_palm
+        return T
+
+    def reset(self, q: ArrayLike | None = None) -> None:
+        """Restart from the hand's origin (or from actuated joint values ``q``)."""
+        qpos = self._origin_qpos.copy()
+        if q is not None:
+            self.twin.qpos(
+                np.clip(np.asarray(q, dtype=float), self.hand.lower, self.hand.upper), qpos
+            )
+            qpos[self._frozen_qpos] = self._origin_qpos[self._frozen_qpos]
+        self.configuration.update(qpos)
+
+    def q(self) -> FloatArray:
+        """The current actuated joint values (n,)."""
+        return self.twin.q(self.configuration.data.qpos)
+
+    def tip_errors(self) -> FloatArray:
+        """Distance of every fingertip to its current target [m], (k,)."""
+        diff = self.configuration.data.xpos[self._tip_bodies] - self._targets
+        return np.sqrt(np.einsum("ij,ij->i", diff, diff))
+
+    def _set_targets(self) -> None:
+        # Position-only: each target takes the fingertip's current orientation, so the frame
+        # task's error is exactly the position error and its minimum the Euclidean closest pose.
+        quat = self.configuration.data.xquat
+        buffer = self._wxyz_xyz
+        for task, body, target in zip(self.tasks, self._tip_bodies, self._targets):
+            buffer[:4] = quat[body]
+            buffer[4:] = target
+            task.set_target(self._mink.SE3(wxyz_xyz=buffer))
+
+    def solve(self, targets_palm: ArrayLike) -> tuple[FloatArray, float]:
+        """Solve one frame: ``targets_palm`` (k, 3) [m] in the palm frame, rows in :attr:`keys`
+        order. Returns (actuated q (n,), residual [m] = the largest fingertip error)."""
+        targets = np.asarray(targets_palm, dtype=float)
+        if targets.shape != (len(self.keys), 3) or not np.all(np.isfinite(targets)):
+            raise InputError(
+                f"{self.hand.name} fingertip targets: expected finite values of shape "
+                f"({len(self.keys)}, 3) for {', '.join(self.keys)}, got shape {targets.shape}"
+            )
+        np.matmul(targets, self._R_world_palm.T, out=self._targets)
+        self._targets += self._p_world_palm
+        error, iterations = self._iterate()
+        if error > self.restart_threshold and self.restarts:
+            best_qpos, best_error = self.configuration.data.qpos.copy(), error
+            for start in self._starts[: self.restarts]:
+                self.reset(start)
+                error, more = self._iterate()
+                iterations += more
+                if error < best_error:
+                    best_qpos, best_error = self.configuration.data.qpos.copy(), error
+                if best_error <= self.restart_threshold:
+                    break
+            self.configuration.update(best_qpos)
+            error = best_error
+        self.iterations = iterations
+        return self.q(), error
+
+    def _iterate(self) -> tuple[float, int]:
+        """QP steps from the current configuration toward the current targets; returns
+        (largest fingertip error [m], steps taken)."""
+        mink, configuration = self._mink, self.configuration
+        error = float(self.tip_errors().max())
+        iterations = stalled = 0
+        while iterations < self.max_iterations and error > self.tolerance:
+            self._set_targets()
+            try:
+                velocity = mink.solve_ik(
+                    configuration,
+                    self._all_tasks,
+                    1.0,
+                    self.solver,
+                    damping=self.damping,
+                    limits=self.limits,
+                    constraints=self.constraints,
+                )
+            except mink.NoSolutionFound:
+                break
+            if not np.all(np.isfinite(velocity)):
+                break
+            configuration.integrate_inplace(velocity, 1.0)
+            iterations += 1
+            previous, error = error, float(self.tip_errors().max())
+            stalled = stalled + 1 if error > previous * self.stall_ratio else 0
+            if stalled >= self.stall_steps or np.abs(velocity).max() < self.step_tolerance:
+                break
+        return error, iterations
+
+    def solve_many(self, targets_palm: ArrayLike) -> tuple[FloatArray, FloatArray]:
+        """Solve frames (T, k, 3) in order, each warm-started from the previous one.
+        Returns (q (T, n), residual (T,) [m])."""
+        targets = np.asarray(targets_palm, dtype=float)
+        if targets.ndim != 3:
+            raise InputError(
+                f"{self.hand.name} fingertip targets: expected shape (T, {len(self.keys)}, 3), "
+                f"got {targets.shape}"
+            )
+        q = np.empty((targets.shape[0], self.hand.n))
+        residual = np.empty(targets.shape[0])
+        for t in range(targets.shape[0]):
+            q[t], residual[t] = self.solve(targets[t])
+        return q, residual
+
+
+def _correspondence(
+    master: Hand, slave: Hand, fingers: MappingABC[str, str] | None
+) -> dict[str, str]:
+    spec = slave.descriptor.fingertip
+    if fingers is not None:
+        correspondence = dict(fingers)
+        where = "fingers="
+    elif spec is not None and spec.map:
+        correspondence = dict(spec.map)
+        where = f"hand {slave.name!r} [fingertip] map"
+    else:
+        correspondence = {f: f for f in HUMAN_FINGERS if f in slave.fingertip_frames}
+        where = f"hand {slave.name!r} (no [fingertip] map: fingertips named like human fingers)"
+    if not correspondence:
+        raise MappingError(
+            f"fingertip mapping onto {slave.name!r}: no fingertip correspondence; give the "
+            "descriptor a [fingertip] map (human finger -> fingertip key), e.g. map = { thumb = "
+            f'"thumb", index = "f1" }}; its fingertips: {choice_list(slave.fingertip_frames) or "(none)"}'
+        )
+    for human, robot in correspondence.items():
+        if human not in HUMAN_FINGERS:
+            raise MappingError(
+                f"{where}: {human!r} is not a human finger; fingers: {', '.join(HUMAN_FINGERS)}"
+            )
+        if robot not in slave.fingertip_frames:
+            raise MappingError(
+                f"{where}: {robot!r} is not a fingertip of {slave.name!r}; fingertips: "
+                f"{choice_list(slave.fingertip_frames) or '(none)'}"
+            )
+        if human not in master.fingertip_frames:
+            raise MappingError(
+                f"fingertip mapping {master.name!r} -> {slave.name!r}: the master has no "
+                f"fingertip {human!r} ({where} uses it); master fingertips: "
+                f"{choice_list(master.fingertip_frames) or '(none)'}"
+            )
+    if len(set(correspondence.values())) != len(correspondence):
+        raise MappingError(f"{where}: two human fingers drive the same robot fingertip")
+    return correspondence
+
+
+class FingertipMapping(Mapping):
+    """Fingertip mapping master -> slave (see the module docstring).
+
+    Options: ``scale`` (default the slave's ``[fingertip] scale``, else 1.5), ``rotation_rpy``
+    (human hand frame -> slave palm frame, default the descriptor's, identity by convention),
+    ``fingers`` (human finger -> slave fingertip key, default the descriptor's map), and the
+    :class:`FingertipIK` options (``max_iterations``, ``tolerance``, ...).
+
+    :meth:`map` takes master joint values, :meth:`map_keypoints` 21 MediaPipe keypoints,
+    :meth:`map_tips` human fingertip positions; all warm-start from the previous frame.
+    """
+
+    method = "fingertip"
+
+    def __init__(
+        self,
+        master: Hand,
+        slave: Hand,
+        scale: float | None = None,
+        rotation_rpy: Sequence[float] | None = None,
+        fingers: MappingABC[str, str] | None = None,
+        **ik_options: Any,
+    ) -> None:
+        super().__init__(master, slave)
+        correspondence = _correspondence(master, slave, fingers)
+        self.fingers: tuple[str, ...] = tuple(correspondence)
+        self.tips: tuple[str, ...] = tuple(correspondence.values())
+        spec = slave.descriptor.fingertip
+        if scale is None:
+            scale = spec.scale if spec is not None else DEFAULT_SCALE
+        if (
+            isinstance(scale, bool)
+            or not isinstance(scale, (int, float))
+            or not (math.isfinite(scale) and scale > 0)
+        ):
+            raise MappingError(f"fingertip scale must be a finite number > 0, got {scale!r}")
+        self.scale = float(scale)
+        if rotation_rpy is None:
+            rotation_rpy = spec.rotation_rpy if spec is not None else (0.0, 0.0, 0.0)
+        rpy = np.asarray(rotation_rpy, dtype=float)
+        if rpy.shape != (3,) or not np.all(np.isfinite(rpy)):
+            raise MappingError(
+                f"fingertip rotation_rpy must be 3 finite angles [rad], got {rotation_rpy!r}"
+            )
+        rotation = rpy_matrix(rpy)
+        sides = {master.side, slave.side}
+        if sides == {"left", "right"}:
+            rotation = rotation @ np.diag([1.0, -1.0, 1.0])
+        self.R_human_robot = rotation
+        self._gain = self.scale * rotation
+        self._master_kin = kinematics(master)
+        try:
+            self.ik = FingertipIK(slave, self.tips, **ik_options)
+        except TypeError as exc:
+            raise MappingError(f"fingertip mapping: {exc}") from None
+
+    def human_tips(self, q_master: ArrayLike) -> FloatArray:
+        """The master's fingertips (order :attr:`fingers`) in its palm frame [m], (k, 3) or
+        (T, k, 3), from its forward kinematics."""
+        return self._master_kin.tip_positions(self.master.check_frames(q_master), self.fingers)
+
+    def targets(self, human_tips: ArrayLike) -> FloatArray:
+        """Robot palm-frame targets ``scale * R_human_robot @ p`` [m], same shape as the input."""
+        return np.asarray(human_tips, dtype=float) @ self._gain.T
+
+    def map_tips(self, human_tips: ArrayLike) -> MappingResult:
+        """Map human fingertip positions (k, 3) or (T, k, 3) [m, human hand frame, rows in
+        :attr:`fingers` order]; residual per frame in metres."""
+        tips = np.asarray(human_tips, dtype=float)
+        if tips.ndim not in (2, 3) or tips.shape[-2:] != (len(self.fingers), 3):
+            raise InputError(
+                f"human fingertips: expected ({len(self.fingers)}, 3) or (T, "
+                f"{len(self.fingers)}, 3) for {', '.join(self.fingers)}, got shape {tips.shape}"
+            )
+        if not np.all(np.isfinite(tips)):
+            raise InputError("human fingertips: non-finite value (NaN or Inf)")
+        q, residual = self.ik.solve_many(self.targets(tips).reshape(-1, len(self.fingers), 3))
+        # the QP keeps joints within limits up to its own tolerance: only count real clamps
+        lower, upper = self.slave.lower, self.slave.upper
+        slight = ((q < lower) & (q >= lower - _LIMIT_SLACK)) | (
+            (q > upper) & (q <= upper + _LIMIT_SLACK)
+        )
+        q[slight] = np.clip(q, lower, upper)[slight]
+        q, clamped, frames = clamp_counts(q, lower, upper)
+        if tips.ndim == 2:
+            return MappingResult(q=q[0], clamped=clamped, clamped_frames=frames, residual=residual)
+        return MappingResult(q=q, clamped=clamped, clamped_frames=frames, residual=residual)
+
+    def map(self, q_master: ArrayLike) -> MappingResult:
+        """Map master joint values (n_master,) or (T, n_master)."""
+        return self.map_tips(self.human_tips(q_master))
+
+    def map_keypoints(self, keypoints: ArrayLike) -> MappingResult:
+        """Map 21 MediaPipe keypoints per frame, (21, 3) or (T, 21, 3) [m]; the hand frame is
+        built from the keypoints with the master hand's side."""
+        from retarget.keypoints import fingertips
+
+        side = self.master.side if self.master.side in ("left", "right") else "right"
+        return self.map_tips(fingertips(keypoints, self.fingers, side=side))
+
+    def reset(self) -> None:
+        """Start the next frame from the slave's origin again."""
+        self.ik.reset()
