@@ -11,6 +11,8 @@ import numpy as np
 from retarget.cli.common import add_command, format_table
 from retarget.mappings import METHODS
 
+DEFAULT_HTML = "retarget_demo.html"
+
 
 def register(subparsers: Any) -> None:
     """Add ``demo``."""
@@ -21,13 +23,38 @@ def register(subparsers: Any) -> None:
         description=(
             "Map the bundled human recording (calibration poses, power grasp, pinch, spread) "
             "onto every registered hand and print a per-hand summary: frames, time per frame, "
-            "clamped values, and the range of the slave's subspace coordinates t."
+            "clamped values, and the range of the slave's subspace coordinates t.\n\n"
+            "Then it shows the master and the viewer hand (default sdh8) moving side by side: "
+            "live in the meshcat viewer, opened in the web browser, when there is a display "
+            "(until Ctrl-C or --duration); otherwise (no display, or --no-view) it writes the "
+            "scene as a self-contained HTML file (--html, default ./retarget_demo.html) and "
+            "prints its path."
         ),
     )
     p.add_argument("--from", dest="master", default="human", help="master hand (default human)")
     p.add_argument("--method", default="subspace", help=f"one of: {', '.join(METHODS)}")
     p.add_argument("--input", help="a recording of the master instead of the bundled one")
     p.add_argument("--calibration", metavar="FILE", help="operator calibration for the master")
+    p.add_argument(
+        "--view-hand",
+        default="sdh8",
+        metavar="SLAVE",
+        help="the slave hand shown with the master (default sdh8)",
+    )
+    p.add_argument(
+        "--no-view",
+        action="store_true",
+        help="do not open the live viewer; write the HTML file instead",
+    )
+    p.add_argument(
+        "--html",
+        metavar="PATH",
+        default=DEFAULT_HTML,
+        help=f"where the HTML file goes without a live viewer (default ./{DEFAULT_HTML})",
+    )
+    p.add_argument(
+        "--duration", type=float, metavar="S", help="stop the live viewer after S seconds"
+    )
     p.set_defaults(run=run)
 
 
@@ -43,7 +70,13 @@ def run(args: argparse.Namespace) -> int:
     from retarget.api import list_hands, load_hand, mapping
     from retarget.recording import read_recording
     from retarget.subspace import AXES
+    from retarget.viewer.html import check_output
 
+    if not args.no_view and args.duration is not None and not args.duration > 0:
+        from retarget.errors import InputError
+
+        raise InputError(f"--duration must be a positive number of seconds, got {args.duration}")
+    check_output(args.html)
     master = load_hand(args.master, args.registry, calibration=args.calibration)
     recording = read_recording(args.input or demo_recording_path())
     q = recording.for_hand(master)
@@ -83,4 +116,27 @@ def run(args: argparse.Namespace) -> int:
     print(format_table(rows, ["hand", "dof", "frames", "us/frame", "clamps", "t range"]))
     if np.all([r[4] == "0" for r in rows]):
         print("no joint value needed clamping")
+    return show(args)
+
+
+def show(args: argparse.Namespace) -> int:
+    """The viewer part: live when there is a display (and no --no-view), else the HTML file."""
+    from retarget.cli.view import describe, play_live, render_file
+    from retarget.viewer.session import display_available, prepare
+
+    frames = prepare(
+        args.master,
+        args.view_hand,
+        method=args.method,
+        recording=args.input,
+        calibration=args.calibration,
+        registry=args.registry,
+    )
+    if not args.no_view and display_available():
+        print(f"viewer: {describe(frames)}")
+        return play_live(frames, "127.0.0.1", None, args.duration, None, open_browser=True)
+    path, size = render_file(frames, args.html)
+    reason = "--no-view" if args.no_view else "no display"
+    print(f"viewer ({reason}): {describe(frames)}")
+    print(f"wrote {path} ({size / 1e6:.1f} MB): open it in a web browser to watch the pair")
     return 0

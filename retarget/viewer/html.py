@@ -160,7 +160,9 @@ def legend_html(viewer: PairViewer) -> str:
     )
 
 
-def animation_frames(times: FloatArray, fps: float | None = None) -> tuple[NDArray[np.int64], float]:
+def animation_frames(
+    times: FloatArray, fps: float | None = None
+) -> tuple[NDArray[np.int64], float]:
     """Keyframe numbers for frame times [s] (shifted to start at 0) and the frame rate used:
     the recording's own rate (1 / median interval), at most :data:`MAX_FPS`; frames that fall
     on the same keyframe keep the last."""
@@ -249,6 +251,14 @@ def check_output(path: str | Path) -> Path:
     return out
 
 
+def _umask() -> int:
+    import os
+
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
 def write_html(path: str | Path, page: str) -> Path:
     """Write ``page`` to ``path`` atomically (complete or not at all)."""
     from retarget.recording import atomic_path
@@ -257,6 +267,7 @@ def write_html(path: str | Path, page: str) -> Path:
     try:
         with atomic_path(out) as tmp:
             tmp.write_text(page, encoding="utf-8")
+            tmp.chmod(0o666 & ~_umask())  # a page to share: the usual file mode, not 0600
     except OSError as exc:
         raise ViewerError(f"{out}: cannot write: {exc.strerror or exc}") from None
     return out

@@ -27,7 +27,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from retarget.subspace import AXES, limit_extremes
-from retarget.viewer.scene import HandVisual, node_name, rgb_int
+from retarget.viewer import ViewerError
+from retarget.viewer.scene import HandVisual, rgb_int
 
 if TYPE_CHECKING:
     from retarget.hand import Hand
@@ -87,7 +88,7 @@ class _TextTexture:
 def _plane(width: float, height: float) -> Any:
     import meshcat.geometry as mg
 
-    class Plane(mg.Geometry):  # type: ignore[misc]
+    class Plane(mg.Geometry):
         def lower(self, object_data: Any) -> dict[str, Any]:
             return {"uuid": self.uuid, "type": "PlaneGeometry", "width": width, "height": height}
 
@@ -109,9 +110,14 @@ class Layout:
 
     spacing: float = 0.40
     cube_center: tuple[float, float, float] = (0.0, 0.0, 0.02)
-    label_height: float = 0.27
+    label_height: float = 0.235
     lift: float = 0.09
-    camera: tuple[float, float, float] = (0.55, 0.0, 0.10)
+    camera: tuple[float, float, float] = (0.46, 0.07, 0.13)
+
+    @classmethod
+    def with_arm(cls) -> Layout:
+        """Wider and seen from farther away: the arm stands behind the slave's place."""
+        return cls(spacing=0.5, lift=-0.08, camera=(0.80, 0.28, 0.22))
 
 
 class PairViewer:
@@ -136,6 +142,10 @@ class PairViewer:
         layout: Layout | None = None,
         tolerance: float = 1e-9,
     ) -> None:
+        if arm is not None and arm.kind != "arm":
+            raise ViewerError(
+                f"{arm.name!r} is a {arm.kind}, not an arm; the viewer mounts the slave on an arm"
+            )
         if window is None:
             from retarget.viewer.html import SceneRecorder
 
@@ -145,7 +155,7 @@ class PairViewer:
         self.slave = slave
         self.arm = arm
         self.method = method
-        self.layout = layout or Layout()
+        self.layout = layout or (Layout.with_arm() if arm is not None else Layout())
         self.tolerance = tolerance
         self.server: MeshcatServer | None = None
         self._visuals = {"master": HandVisual(master), "slave": HandVisual(slave)}
@@ -234,22 +244,20 @@ class PairViewer:
 
     def _arm_flange_frame(self) -> str:
         assert self.arm is not None
-        for name in ("tool0", "ee_link", "flange"):
-            if self.arm.model.existFrame(name):
-                return name
-        if self.arm.palm_frame is not None:
-            return self.arm.palm_frame
-        return str(self.arm.model.frames[len(self.arm.model.frames) - 1].name)
+        from retarget.arm import FLANGE_FRAMES
+
+        return FLANGE_FRAMES.get(self.arm.name, self.arm.palm_frame or "")
 
     def _mount(self) -> FloatArray:
-        import pinocchio as pin
+        """``T_flange_root`` of the slave: its descriptor's mount, or arm following's default
+        (the same rule :class:`retarget.arm.ArmHandModel` uses)."""
+        from retarget.arm import DEFAULT_MOUNT, rpy_matrix, transform
+        from retarget.descriptor import Mount
 
         mount = self.slave.descriptor.mount
-        rotation = pin.rpy.rpyToMatrix(*mount.rpy)
-        out = np.eye(4)
-        out[:3, :3] = rotation
-        out[:3, 3] = mount.xyz
-        return out
+        if mount == Mount():
+            mount = DEFAULT_MOUNT
+        return transform(mount.xyz, rpy_matrix(mount.rpy))
 
     # ------------------------------------------------------------------ scene
     def _send(self, command: Any) -> None:
@@ -337,8 +345,13 @@ class PairViewer:
         corner = -s / 2 * _AXIS_DIRECTIONS.sum(axis=0)
         self._set_transform(base, self._cube_pose())
         corners = np.array(
-            [corner + s * (i * _AXIS_DIRECTIONS[0] + j * _AXIS_DIRECTIONS[1] + k * _AXIS_DIRECTIONS[2])
-             for i in (0, 1) for j in (0, 1) for k in (0, 1)]
+            [
+                corner
+                + s * (i * _AXIS_DIRECTIONS[0] + j * _AXIS_DIRECTIONS[1] + k * _AXIS_DIRECTIONS[2])
+                for i in (0, 1)
+                for j in (0, 1)
+                for k in (0, 1)
+            ]
         )
         edges = []
         for a in range(8):
@@ -539,4 +552,3 @@ def loop_schedule(stamps: FloatArray, loops: int | None) -> Iterator[tuple[int, 
         for k, stamp in enumerate(stamps):
             yield k, repetition * period + float(stamp)
         repetition += 1
-

@@ -135,15 +135,16 @@ class HandVisual:
                     joint_id=int(obj.parentJoint),
                     placement=obj.placement.homogeneous @ intrinsic,
                     geometry=geometry,
-                    source=obj.meshPath if Path(obj.meshPath).suffix else type(obj.geometry).__name__,
+                    source=obj.meshPath
+                    if Path(obj.meshPath).suffix
+                    else type(obj.geometry).__name__,
                 )
             )
         self.parts: tuple[VisualPart, ...] = tuple(parts)
         self.skipped: tuple[str, ...] = tuple(skipped)
         self.joint_ids: tuple[int, ...] = tuple(sorted({p.joint_id for p in parts} - {0}))
         self.joint_nodes: Mapping[int, str] = {
-            j: node_name(hand.model.names[j]) if j else "root"
-            for j in {0, *self.joint_ids}
+            j: node_name(hand.model.names[j]) if j else "root" for j in {0, *self.joint_ids}
         }
         self._data = hand.model.createData()
 

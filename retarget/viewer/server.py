@@ -53,7 +53,7 @@ class ZmqWindow:
 
         self.zmq_url = zmq_url
         self.web_url = web_url
-        self._context = zmq.Context.instance()
+        self._context: Any = zmq.Context.instance()
         self._socket = self._context.socket(zmq.REQ)
         self._socket.setsockopt(zmq.RCVTIMEO, REPLY_TIMEOUT_MS)
         self._socket.setsockopt(zmq.LINGER, 0)
@@ -108,7 +108,7 @@ class MeshcatServer:
     def __init__(self, host: str = DEFAULT_HOST, port: int | None = None) -> None:
         check_port(port)
         self.host = host
-        self._stderr: IO[bytes] = tempfile.TemporaryFile()
+        self._stderr: IO[bytes] = tempfile.TemporaryFile()  # noqa: SIM115 (closed in close())
         args = [sys.executable, "-u", "-m", "retarget.viewer.server", "--host", host]
         args += ["--parent-pid", str(os.getpid())]
         if port is not None:
@@ -226,10 +226,10 @@ def _serve(host: str, port: int | None, parent_pid: int | None) -> int:
     class BoundApplication(tornado.web.Application):
         """meshcat's web application, listening on ``host`` only."""
 
-        def listen(self, port: int, address: str | None = None, **kwargs: Any) -> Any:  # type: ignore[override]
+        def listen(self, port: int, address: str | None = None, **kwargs: Any) -> Any:
             return super().listen(port, address=host, **kwargs)
 
-    class Bridge(zmqserver.ZMQWebSocketBridge):  # type: ignore[misc]
+    class Bridge(zmqserver.ZMQWebSocketBridge):
         """The bridge with a bound web server and a system-chosen local ZeroMQ port."""
 
         def make_app(self) -> tornado.web.Application:

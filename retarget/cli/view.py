@@ -1,0 +1,204 @@
+"""``retarget view`` (live meshcat view of a master-slave pair) and ``retarget render`` (the same
+scene as one self-contained HTML file)."""
+
+from __future__ import annotations
+
+import argparse
+import time
+from typing import Any
+
+from retarget.cli.common import add_command
+from retarget.mappings import METHODS
+
+_PAIR_HELP = (
+    "Both hands stand side by side, the master (orange) on the left, the slave (blue) on the "
+    "right, labelled; between them a unit cube whose axes are spread, size and curl shows the "
+    "master's subspace pose t (the three numbers the mapping passes on: large translucent "
+    "marker) and the slave's (small solid marker). The cube spans the slave's reachable range "
+    "along each axis.\n\n"
+    "Without --input the bundled demo recording (human, 50 Hz) is played. With --arm ur5 the "
+    "slave hangs from the UR5's flange and the arm follows the wrist poses (--poses, default "
+    "the bundled ones that go with the demo recording)."
+)
+
+
+def _add_pair_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--from", dest="master", required=True, metavar="MASTER", help="master hand")
+    p.add_argument("--to", dest="slave", required=True, metavar="SLAVE", help="slave hand")
+    p.add_argument("--method", default="subspace", help=f"one of: {', '.join(METHODS)}")
+    p.add_argument(
+        "--input", metavar="REC", help="recording of the master (.csv/.npz; default: the demo)"
+    )
+    p.add_argument("--calibration", metavar="FILE", help="operator calibration (JSON)")
+    p.add_argument("--arm", metavar="ARM", help="an arm (ur5) that carries the slave")
+    p.add_argument(
+        "--poses",
+        metavar="FILE",
+        help="wrist poses the arm follows (.csv: time,x,y,z,qx,qy,qz,qw; needs --arm)",
+    )
+
+
+def register(subparsers: Any) -> None:
+    """Add ``view`` and ``render``."""
+    p = add_command(
+        subparsers,
+        "view",
+        "show a master-slave pair moving in the meshcat viewer (browser)",
+        description=(
+            "Show a master hand driving a slave hand in the meshcat viewer, live in a browser.\n\n"
+            + _PAIR_HELP
+            + "\n\nThe recording plays at its own timing (its time column; 50 Hz without one), "
+            "looping, until Ctrl-C, --duration or --loops. The viewer URL is printed; the "
+            "server listens on 127.0.0.1 unless --host says otherwise."
+        ),
+    )
+    _add_pair_options(p)
+    p.add_argument(
+        "--host",
+        default="127.0.0.1",
+        help="address the viewer's web server binds to (default 127.0.0.1; 0.0.0.0 = all)",
+    )
+    p.add_argument(
+        "--port", type=int, help="the viewer's web port (default: the first free one from 7000)"
+    )
+    p.add_argument("--duration", type=float, metavar="S", help="stop after S seconds")
+    p.add_argument("--loops", type=int, metavar="N", help="stop after playing N times")
+    p.add_argument("--open", action="store_true", help="open the viewer URL in a web browser")
+    p.set_defaults(run=run_view)
+
+    p = add_command(
+        subparsers,
+        "render",
+        "write a master-slave pair's animation as one self-contained HTML file",
+        description=(
+            "Write the scene of 'retarget view' with an animation of the recording as one "
+            "self-contained HTML file (meshcat's static export: no server, no Python needed; "
+            "open it in a browser). The animation plays at the recording's timing, looping; "
+            "meshcat's controls (top right) pause, seek and change its speed.\n\n" + _PAIR_HELP
+        ),
+    )
+    _add_pair_options(p)
+    p.add_argument("--output", required=True, metavar="FILE.html", help="the HTML file to write")
+    p.set_defaults(run=run_render)
+
+
+def _check_args(args: argparse.Namespace) -> None:
+    from retarget.errors import InputError
+    from retarget.viewer.server import check_port
+
+    if args.poses and not args.arm:
+        raise InputError("--poses gives the wrist poses an arm follows; add --arm ur5")
+    if getattr(args, "duration", None) is not None and not args.duration > 0:
+        raise InputError(f"--duration must be a positive number of seconds, got {args.duration}")
+    if getattr(args, "loops", None) is not None and args.loops < 1:
+        raise InputError(f"--loops must be 1 or more, got {args.loops}")
+    check_port(getattr(args, "port", None))
+
+
+def _prepare(args: argparse.Namespace) -> Any:
+    from retarget.viewer.session import prepare
+
+    return prepare(
+        args.master,
+        args.slave,
+        method=args.method,
+        recording=args.input,
+        calibration=args.calibration,
+        arm=args.arm,
+        wrist_poses=args.poses,
+        registry=args.registry,
+    )
+
+
+def describe(frames: Any) -> str:
+    """One line: pair, method, frames, duration, source."""
+    arm = f" on {frames.arm.name}" if frames.arm is not None else ""
+    return (
+        f"{frames.master.name} -> {frames.slave.name}{arm} ({frames.mapping.method}): "
+        f"{len(frames)} frames, {frames.time[-1] - frames.time[0]:.2f} s from {frames.source}"
+    )
+
+
+def play_live(
+    frames: Any,
+    host: str,
+    port: int | None,
+    duration: float | None,
+    loops: int | None,
+    open_browser: bool = False,
+) -> int:
+    """Serve ``frames`` and play them until ``duration`` / ``loops`` / Ctrl-C; print the URL
+    and a summary."""
+    from retarget.viewer.server import MeshcatServer
+
+    with MeshcatServer(host=host, port=port) as server:
+        viewer = frames.viewer(window=server.window())
+        print(f"viewer: {server.web_url}")
+        for role, names in viewer.skipped.items():
+            print(f"note: {role}: {len(names)} visual(s) meshcat cannot draw: {', '.join(names)}")
+        if open_browser:
+            import webbrowser
+
+            webbrowser.open(server.web_url, new=2)
+        stop = (
+            f"stops after {duration:g} s"
+            if duration is not None
+            else (f"stops after {loops} loop(s)" if loops is not None else "Ctrl-C to stop")
+        )
+        print(f"playing at the recording's timing, looping ({stop})", flush=True)
+        start = time.monotonic()
+        before = viewer.stats.calls
+        shown = 0
+        try:
+            shown = viewer.play(
+                frames.q_master,
+                frames.q_slave,
+                frames.time,
+                q_arm=frames.q_arm,
+                loops=loops,
+                duration=duration,
+            )
+        except KeyboardInterrupt:
+            print("stopped")
+            shown = viewer.stats.calls - before
+        elapsed = time.monotonic() - start
+        stats = viewer.stats
+        print(
+            f"showed {shown} frames in {elapsed:.2f} s; update mean "
+            f"{stats.mean_seconds * 1e3:.3f} ms, max {stats.max_seconds * 1e3:.3f} ms, "
+            f"{stats.transforms} transforms sent"
+        )
+    return 0
+
+
+def run_view(args: argparse.Namespace) -> int:
+    """Check the input, start the server, play."""
+    _check_args(args)
+    frames = _prepare(args)
+    print(describe(frames))
+    return play_live(frames, args.host, args.port, args.duration, args.loops, args.open)
+
+
+def render_file(frames: Any, output: str) -> tuple[str, int]:
+    """Write ``frames`` as a self-contained HTML animation to ``output`` (atomically); returns
+    (path, bytes)."""
+    from retarget.viewer.html import check_output, render_html, write_html
+
+    check_output(output)
+    viewer = frames.viewer()
+    page = render_html(viewer, frames.q_master, frames.q_slave, frames.time, frames.q_arm)
+    path = write_html(output, page)
+    return str(path), len(page.encode("utf-8"))
+
+
+def run_render(args: argparse.Namespace) -> int:
+    """Check the input, render, write atomically."""
+    from retarget.viewer.html import check_output
+
+    _check_args(args)
+    check_output(args.output)
+    frames = _prepare(args)
+    path, size = render_file(frames, args.output)
+    print(describe(frames))
+    print(f"wrote {path} ({size / 1e6:.1f} MB; open it in a browser, no server needed)")
+    return 0

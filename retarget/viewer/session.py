@@ -1,0 +1,168 @@
+"""What ``retarget view``, ``render`` and ``demo`` show: a recording mapped master -> slave,
+optionally with the arm following the recorded wrist poses, ready for a :class:`PairViewer`.
+
+Everything that can be wrong with the input (unknown hand or method, a recording that does not
+match the master, an unreadable pose file) is raised here, before any server starts or any
+file is written.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+if TYPE_CHECKING:
+    from retarget.hand import Hand
+    from retarget.mappings.base import Mapping
+    from retarget.registry import RegistryArg
+    from retarget.viewer.pair_viewer import PairViewer
+
+FloatArray = NDArray[np.float64]
+DEFAULT_RATE_HZ = 50.0
+
+
+def demo_recording_path() -> Path:
+    """The bundled human demo recording (CSV, 50 Hz, with a time column)."""
+    from retarget.resources import data_dir
+
+    return data_dir() / "demo_human.csv"
+
+
+def demo_wrist_poses_path() -> Path:
+    """The bundled wrist poses that go with the demo recording (CSV, same timing)."""
+    from retarget.resources import data_dir
+
+    return data_dir() / "demo_wrist_poses.csv"
+
+
+@dataclass(frozen=True)
+class PairFrames:
+    """A recording mapped for viewing: ``q_master`` (T, n_master), ``q_slave`` (T, n_slave),
+    ``time`` (T,) [s] from the recording (or ``k / 50 Hz``), and with an arm its joint angles
+    ``q_arm`` (T, n_arm) [rad] from arm following."""
+
+    mapping: Mapping
+    q_master: FloatArray
+    q_slave: FloatArray
+    time: FloatArray
+    source: str
+    arm: Hand | None = None
+    q_arm: FloatArray | None = None
+    clamped: int = 0
+
+    @property
+    def master(self) -> Hand:
+        """The master hand."""
+        return self.mapping.master
+
+    @property
+    def slave(self) -> Hand:
+        """The slave hand."""
+        return self.mapping.slave
+
+    def __len__(self) -> int:
+        return int(self.q_master.shape[0])
+
+    def viewer(self, window: Any = None, **options: Any) -> PairViewer:
+        """A :class:`PairViewer` of this pair drawing into ``window`` (None: in memory)."""
+        from retarget.viewer.pair_viewer import Layout, PairViewer
+
+        layout = Layout.with_arm() if self.arm is not None else Layout()
+        return PairViewer(
+            self.master,
+            self.slave,
+            window=window,
+            method=self.mapping.method,
+            arm=self.arm,
+            layout=options.pop("layout", layout),
+            **options,
+        )
+
+
+def prepare(
+    master: str,
+    slave: str,
+    method: str = "subspace",
+    recording: str | Path | None = None,
+    calibration: str | Path | None = None,
+    arm: str | None = None,
+    wrist_poses: str | Path | None = None,
+    registry: RegistryArg = None,
+) -> PairFrames:
+    """Load the hands, map the recording (default: the bundled demo) master -> slave and, with
+    ``arm``, follow the wrist poses (default: the bundled ones) with that arm carrying the
+    slave. Raises a :class:`~retarget.errors.RetargetError` naming any bad input."""
+    from retarget.api import mapping as make_mapping
+    from retarget.recording import read_recording
+
+    m = make_mapping(master, slave, method=method, calibration=calibration, registry=registry)
+    rec = read_recording(recording if recording is not None else demo_recording_path())
+    q_master = rec.for_hand(m.master)
+    result = m.map(q_master)
+    if rec.time is not None:
+        times = np.asarray(rec.time, dtype=float)
+    else:
+        times = np.arange(len(rec)) / DEFAULT_RATE_HZ
+    arm_hand = None
+    q_arm = None
+    if arm is not None:
+        arm_hand, q_arm = follow_arm(arm, m.slave, times, result.q, wrist_poses, registry)
+    return PairFrames(
+        mapping=m,
+        q_master=q_master,
+        q_slave=np.asarray(result.q),
+        time=times,
+        source=rec.source,
+        arm=arm_hand,
+        q_arm=q_arm,
+        clamped=result.clamped,
+    )
+
+
+def follow_arm(
+    arm: str,
+    slave: Hand,
+    times: FloatArray,
+    q_slave: FloatArray,
+    wrist_poses: str | Path | None = None,
+    registry: RegistryArg = None,
+) -> tuple[Hand, FloatArray]:
+    """The arm's joint angles (T, n_arm) [rad] following the wrist poses with ``slave`` on its
+    flange (:class:`retarget.arm.ArmFollower`, offset calibration), one IK step per frame;
+    poses are sampled at the frame ``times`` (sample and hold)."""
+    from retarget.arm import ArmFollower
+    from retarget.poses import read_poses
+
+    poses = read_poses(wrist_poses if wrist_poses is not None else demo_wrist_poses_path())
+    steps = np.diff(times)
+    positive = steps[steps > 0]
+    dt = float(np.median(positive)) if positive.size else 1.0 / DEFAULT_RATE_HZ
+    follower = ArmFollower(arm, slave, dt, registry=registry)
+    matrices = poses.matrices()
+    index = np.clip(np.searchsorted(poses.time, times, side="right") - 1, 0, len(poses) - 1)
+    q_arm = np.empty((len(times), follower.arm.n))
+    for k, i in enumerate(index):
+        q_arm[k] = follower.step(matrices[i], q_slave[k]).q_arm
+    return follower.arm, q_arm
+
+
+def display_available() -> bool:
+    """True when a browser window can be shown: macOS or Windows, or a DISPLAY / WAYLAND_DISPLAY
+    with a web browser Python's :mod:`webbrowser` can start."""
+    import os
+    import sys
+    import webbrowser
+
+    if sys.platform not in ("darwin", "win32") and not (
+        os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
+    ):
+        return False
+    try:
+        webbrowser.get()
+    except webbrowser.Error:
+        return False
+    return True
