@@ -1,8 +1,9 @@
-"""``retarget calibrate``: an operator's origin and delta from recorded calibration poses."""
+"""``retarget calibrate``: an operator's origin and delta from recorded or live calibration poses."""
 
 from __future__ import annotations
 
 import argparse
+import sys
 from typing import Any
 
 from retarget.calibration import POSE_NAMES
@@ -14,35 +15,101 @@ def register(subparsers: Any) -> None:
     p = add_command(
         subparsers,
         "calibrate",
-        "compute an operator calibration (origin, delta) from recorded poses",
+        "compute an operator calibration (origin, delta) from recorded or live poses",
         description=(
-            "Compute an operator calibration from recorded calibration poses.\n\n"
-            "The poses file is a recording CSV with a 'pose' column naming each row's pose: "
+            "Compute an operator calibration from calibration poses: "
             + ", ".join(f"{i + 1} = {p}" for i, p in enumerate(POSE_NAMES))
-            + ". Rows of one pose are averaged; the origin is the curl_min pose."
+            + ". The origin is the curl_min pose.\n\n"
+            "From a file (--poses FILE): a recording CSV with a 'pose' column naming each "
+            "row's pose; rows of one pose are averaged.\n\n"
+            "Live (--live --source SOURCE): a guided session: for each pose an instruction, a "
+            "countdown, then a short window of frames from the source, averaged. Sources as "
+            "for 'retarget teleop' (synthetic, replay:FILE, zmq://HOST:PORT, serial:PORT, "
+            "keyboard). The averaged poses are saved too (--poses-output, default "
+            "NAME.poses.csv beside the output), so the calibration can be recomputed with "
+            "--poses."
         ),
     )
     p.add_argument("--hand", default="human", help="the hand being calibrated (default human)")
-    p.add_argument("--poses", required=True, metavar="FILE", help="the calibration poses (CSV)")
+    p.add_argument("--poses", metavar="FILE", help="the calibration poses (CSV)")
     p.add_argument("--output", required=True, metavar="FILE", help="calibration file (JSON)")
+    p.add_argument("--live", action="store_true", help="guided live calibration from --source")
+    p.add_argument("--source", help="live source (with --live)")
+    p.add_argument("--layout", help="device layout of the source (cyberglove22, graspdb14)")
+    p.add_argument("--glove-calibration", metavar="FILE", help="CyberGlove raw-to-angle file")
+    p.add_argument("--countdown", type=int, default=3, help="seconds before each pose window")
+    p.add_argument("--window", type=float, default=1.0, help="seconds of frames per pose")
+    p.add_argument("--poses-output", metavar="FILE", help="where the captured poses go (CSV)")
+    p.add_argument(
+        "--wait",
+        action="store_true",
+        help="wait for Enter before each pose (default: only when stdin is a terminal)",
+    )
+    p.add_argument("--no-wait", action="store_true", help="never wait for Enter")
     p.set_defaults(run=run)
 
 
-def run(args: argparse.Namespace) -> int:
-    """Calibrate and write the file."""
-    from retarget.api import load_hand
-    from retarget.calibration import calibrate, save_calibration
+def _print_result(hand_name: str, where: str, calibration: Any) -> None:
     from retarget.subspace import AXES
 
-    hand = load_hand(args.hand, args.registry)
-    calibration = calibrate(hand, args.poses)
-    save_calibration(calibration, args.output)
     print(
-        f"calibrated {hand.name} from {args.poses}: delta "
+        f"calibrated {hand_name} from {where}: delta "
         + ", ".join(f"{a} {d:.6g}" for a, d in zip(AXES, calibration.delta))
     )
     zero = [a for a, d in zip(AXES, calibration.delta) if d == 0]
     if zero:
         print(f"note: zero range on {', '.join(zero)}: slaves that use it cannot be driven")
-    print(f"wrote {args.output}")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Calibrate (from a file, or live) and write the file."""
+    from retarget.api import load_hand
+    from retarget.calibration import calibrate, save_calibration
+    from retarget.errors import CalibrationError
+
+    if args.live == bool(args.poses):
+        raise CalibrationError(
+            "give either --poses FILE (recorded poses) or --live --source SOURCE (guided)"
+        )
+    if args.live and not args.source:
+        raise CalibrationError("--live needs --source SOURCE (e.g. synthetic, zmq://HOST:PORT)")
+    hand = load_hand(args.hand, args.registry)
+    if not args.live:
+        calibration = calibrate(hand, args.poses)
+        save_calibration(calibration, args.output)
+        _print_result(hand.name, args.poses, calibration)
+        print(f"wrote {args.output}")
+        return 0
+
+    from retarget.teleop.guided import calibrate_captures, capture_poses, default_poses_path
+    from retarget.teleop.sources import open_source
+
+    source = open_source(
+        args.source, hand, layout=args.layout, glove_calibration=args.glove_calibration
+    )
+    interactive = args.wait or (sys.stdin.isatty() and not args.no_wait)
+
+    def wait(name: str) -> None:
+        input(f"  get into pose {name!r}, then press Enter ")
+
+    captures = capture_poses(
+        source,
+        hand,
+        prompt=lambda line: print(line, flush=True),
+        countdown=args.countdown,
+        window=args.window,
+        wait=wait if interactive else None,
+    )
+    poses_output = args.poses_output or default_poses_path(args.output)
+    calibration = calibrate_captures(captures, hand, args.output, poses_output)
+    print("captured poses (subspace coordinates with the new calibration):")
+    calibrated = hand.with_calibration(calibration)
+    for capture in captures:
+        t = calibrated.subspace.to_subspace(capture.q)
+        print(
+            f"  {capture.name:20s} {capture.frames:4d} frames, spread of the window "
+            f"{capture.spread:.4f} rad, t = ({t[0]: .3f}, {t[1]: .3f}, {t[2]: .3f})"
+        )
+    _print_result(hand.name, f"the live source {args.source}", calibration)
+    print(f"wrote {args.output} and {poses_output}")
     return 0

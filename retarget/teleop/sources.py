@@ -238,7 +238,8 @@ class SyntheticSource(Source):
     each held ``hold`` [s] and reached with a smooth ``move`` [s] transition, repeated.
 
     Frames come at ``rate`` [Hz] (None: a fresh frame at every poll); ``noise`` [rad] adds
-    seeded Gaussian noise.
+    seeded Gaussian noise. :meth:`perform` makes the operator hold one named pose instead
+    (the guided calibration asks for its five poses this way).
     """
 
     name = "synthetic"
@@ -265,6 +266,21 @@ class SyntheticSource(Source):
         self._rng = np.random.default_rng(seed)
         self._start = 0.0
         self._tick = -1
+        self._pose: FloatArray | None = None
+
+    def perform(self, name: str | None) -> None:
+        """Hold the pose ``name`` (a calibration pose or one of the scripted grasps) from now
+        on; None returns to the scripted cycle."""
+        from retarget.demo_data import POSE_TARGETS, pose
+
+        if name is None:
+            self._pose = None
+            return
+        if name not in POSE_TARGETS:
+            raise SourceError(
+                f"synthetic operator: unknown pose {name!r}; poses: {', '.join(POSE_TARGETS)}"
+            )
+        self._pose = pose(self.master, POSE_TARGETS[name])
 
     def open(self, now: float) -> None:
         self._start = now
@@ -290,7 +306,7 @@ class SyntheticSource(Source):
                 self.dropped += tick - self._tick - 1
             self._tick = tick
             t = tick / self.rate
-        q = self.at(t)
+        q = self.at(t) if self._pose is None else self._pose.copy()
         if self.noise:
             q = q + self._rng.normal(0.0, self.noise, q.shape)
         self.frames += 1

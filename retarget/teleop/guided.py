@@ -1,0 +1,163 @@
+"""Guided live calibration: walk the operator through the five calibration poses.
+
+For each pose of :data:`retarget.calibration.POSE_NAMES`: an instruction, a countdown (the
+operator gets into the pose), then a short window during which the source's good frames are
+collected and averaged. The five averaged poses are the calibration poses
+(:func:`retarget.calibration.calibrate`: the origin is the ``curl_min`` pose, delta comes from
+the extremes of all five). Frames with NaN/Inf values or far outside the hand's limits are
+rejected (:class:`~retarget.teleop.safety.InputGuard`); a pose window without a single good
+frame is an error naming the pose.
+
+A source with a ``perform(name)`` method (the synthetic operator, scripted test sources) is
+told which pose is asked for before each countdown.
+
+Time is injectable: ``clock`` [s] and ``sleep`` default to ``time.monotonic`` and
+``time.sleep``; a test passes a fake clock whose ``sleep`` advances it, and runs in
+milliseconds.
+"""
+
+from __future__ import annotations
+
+import tempfile
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import NDArray
+
+from retarget.calibration import POSE_NAMES, Calibration, calibrate, save_calibration
+from retarget.errors import CalibrationError
+from retarget.recording import Recording, write_recording
+from retarget.teleop.safety import InputGuard
+
+if TYPE_CHECKING:
+    from retarget.hand import Hand
+    from retarget.teleop.sources import Source
+
+FloatArray = NDArray[np.float64]
+INSTRUCTIONS: dict[str, str] = {
+    "spread_min_size_max": "fingers together, hand wide open (as around the largest object)",
+    "spread_max": "spread the fingers as far as they go",
+    "size_min": "the smallest grasp: pinch the fingertips together",
+    "curl_max": "curl the fingers into a fist",
+    "curl_min": "flat, relaxed hand (this pose becomes the origin)",
+}
+
+
+@dataclass(frozen=True)
+class PoseCapture:
+    """One captured pose: its name, the averaged joint values (n,), how many good frames were
+    averaged and how many were rejected, and the spread (max std over joints) [rad]."""
+
+    name: str
+    q: FloatArray
+    frames: int
+    rejected: int
+    spread: float
+
+
+def capture_poses(
+    source: Source,
+    hand: Hand,
+    prompt: Callable[[str], None] = print,
+    countdown: int = 3,
+    window: float = 1.0,
+    rate: float = 100.0,
+    clock: Callable[[], float] = time.monotonic,
+    sleep: Callable[[float], None] = time.sleep,
+    wall: Callable[[], float] = time.time,
+    wait: Callable[[str], None] | None = None,
+    margin: float = 0.5,
+) -> list[PoseCapture]:
+    """Capture the five poses from ``source`` (opened and closed here).
+
+    ``prompt`` shows a line to the operator; ``wait`` (optional) blocks until the operator is
+    ready (e.g. waits for Enter); ``countdown`` [s, whole seconds]; ``window`` [s] of frames
+    averaged, polled at ``rate`` [Hz]; ``margin``: see :class:`InputGuard`.
+    """
+    if countdown < 0 or not window > 0 or not rate > 0:
+        raise CalibrationError(
+            f"guided calibration: countdown >= 0, window > 0 and rate > 0 needed, got "
+            f"{countdown}, {window}, {rate}"
+        )
+    guard = InputGuard(hand, margin)
+    captures: list[PoseCapture] = []
+    source.open(wall())
+    try:
+        for k, name in enumerate(POSE_NAMES, start=1):
+            prompt(f"pose {k}/{len(POSE_NAMES)}: {name}: {INSTRUCTIONS[name]}")
+            perform = getattr(source, "perform", None)
+            if callable(perform):  # a scripted operator (synthetic source, tests)
+                perform(name)
+            if wait is not None:
+                wait(name)
+            for remaining in range(countdown, 0, -1):
+                prompt(f"  {remaining} ...")
+                end = clock() + 1.0
+                while clock() < end:
+                    source.poll(wall())  # keep the stream drained while the operator moves
+                    sleep(min(1.0 / rate, max(0.0, end - clock())))
+            prompt(f"  hold still: recording {window:g} s")
+            rows: list[FloatArray] = []
+            before = guard.rejected_total
+            end = clock() + window
+            while clock() < end:
+                frame = source.poll(wall())
+                if frame is not None:
+                    q = guard.check(frame.q)
+                    if q is not None:
+                        rows.append(q)
+                sleep(1.0 / rate)
+            rejected = guard.rejected_total - before
+            if not rows:
+                raise CalibrationError(
+                    f"guided calibration: no good frames from the {source.name} source during "
+                    f"pose {name!r} ({rejected} rejected"
+                    + (f", last: {guard.last_reason}" if rejected else "")
+                    + f") in {window:g} s; check the source and try again"
+                )
+            data = np.array(rows)
+            captures.append(
+                PoseCapture(name, data.mean(axis=0), len(rows), rejected, float(data.std(0).max()))
+            )
+            prompt(f"  got {len(rows)} frames" + (f" ({rejected} rejected)" if rejected else ""))
+    finally:
+        source.close()
+    return captures
+
+
+def poses_recording(captures: list[PoseCapture], hand: Hand) -> Recording:
+    """The captured poses as a labelled poses recording (one averaged row per pose)."""
+    return Recording(
+        q=np.array([c.q for c in captures]),
+        joint_names=hand.joint_names,
+        labels=tuple(c.name for c in captures),
+    )
+
+
+def calibrate_captures(
+    captures: list[PoseCapture],
+    hand: Hand,
+    output: str | Path,
+    poses_output: str | Path,
+) -> Calibration:
+    """Calibrate ``hand`` from the captures; write the poses file and the calibration file
+    only when calibrating succeeded (no partial output)."""
+    recording = poses_recording(captures, hand)
+    with tempfile.TemporaryDirectory() as folder:
+        tmp = Path(folder) / "poses.csv"
+        write_recording(tmp, recording)
+        calibration = calibrate(hand, tmp)
+    calibration = replace(calibration, poses_file=str(poses_output))
+    write_recording(poses_output, recording)
+    save_calibration(calibration, output)
+    return calibration
+
+
+def default_poses_path(output: str | Path) -> Path:
+    """Where the captured poses go beside a calibration file ``NAME.json``: ``NAME.poses.csv``."""
+    path = Path(output)
+    return path.with_name(path.stem + ".poses.csv")
