@@ -22,6 +22,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "retarget.cli.follow",
     "retarget.cli.teleop",
     "retarget.cli.view",
+    "retarget.cli.bench",
 )
 
 

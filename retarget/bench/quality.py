@@ -1,0 +1,228 @@
+"""Retargeting quality per master -> slave pair and method, on the bundled demo recording and on
+the real recordings (when present).
+
+For each row:
+
+* limit violations: joint values outside the slave's limits before clamping
+  (``MappingResult.clamped``) and the frames with at least one;
+* smoothness: the largest joint jump between consecutive frames [rad or m], and its ratio to the
+  master's largest jump (joint input) ;
+* Lipschitz estimate: max ||dq_slave|| / ||dq_master|| over consecutive frames and over seeded
+  random frame pairs (for keypoint input the master side is the fingertip positions, [rad/m]);
+  for the subspace map, also the exact bound (the spectral norm of its matrix; clamping does
+  not increase it);
+* semantic agreement: Spearman rank correlation between master and slave of the aperture (mean
+  thumb-tip to finger-tip distance) and of the spread (mean distance between the non-thumb
+  finger tips), over the calibration poses and grasps (the held key poses of the demo
+  recording) or over every frame of a real recording.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+from itertools import combinations
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+if TYPE_CHECKING:
+    from retarget.hand import Hand
+    from retarget.registry import RegistryArg
+
+FloatArray = NDArray[np.float64]
+RANDOM_PAIRS = 2000
+SEED = 2018
+
+
+@dataclass
+class QualityInput:
+    """One recording: master joint values (T, n) or MediaPipe keypoints (T, 21, 3) [m]."""
+
+    label: str
+    master: str
+    q: FloatArray | None = None
+    keypoints: FloatArray | None = None
+    semantic_frames: list[int] | None = None
+    note: str = ""
+
+
+@dataclass
+class QualityRow:
+    """Quality of one mapping on one recording (see the module docstring)."""
+
+    recording: str
+    master: str
+    slave: str
+    method: str
+    frames: int = 0
+    violations: int | None = None
+    violation_frames: int | None = None
+    max_jump: float | None = None
+    master_max_jump: float | None = None
+    jump_ratio: float | None = None
+    lipschitz: float | None = None
+    lipschitz_bound: float | None = None
+    lipschitz_unit: str = "rad/rad"
+    aperture_rho: float | None = None
+    spread_rho: float | None = None
+    status: str = "ok"
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def as_dict(self) -> dict[str, Any]:
+        """JSON-ready (floats rounded, NaN as None)."""
+        out: dict[str, Any] = {}
+        for key, value in self.__dict__.items():
+            if key == "extra":
+                continue
+            if isinstance(value, float):
+                value = None if not np.isfinite(value) else round(value, 4)
+            out[key] = value
+        out.update(self.extra)
+        return out
+
+
+# --------------------------------------------------------------------------- statistics
+def rank(values: FloatArray) -> FloatArray:
+    """Ranks 1..n of ``values``, ties given their average rank."""
+    values = np.asarray(values, dtype=float)
+    order = np.argsort(values, kind="mergesort")
+    ranks = np.empty(len(values))
+    ranks[order] = np.arange(1, len(values) + 1)
+    _, inverse, counts = np.unique(values, return_inverse=True, return_counts=True)
+    sums = np.bincount(inverse, weights=ranks)
+    return sums[inverse] / counts[inverse]
+
+
+def spearman(a: FloatArray, b: FloatArray) -> float:
+    """Spearman's rank correlation of two equally long series (NaN if either is constant)."""
+    ra, rb = rank(a), rank(b)
+    ra -= ra.mean()
+    rb -= rb.mean()
+    denominator = float(np.sqrt((ra * ra).sum() * (rb * rb).sum()))
+    if denominator == 0:
+        return float("nan")
+    return float((ra * rb).sum() / denominator)
+
+
+def aperture_spread(tips: FloatArray) -> tuple[FloatArray, FloatArray | None]:
+    """(aperture, spread) per frame from fingertips (T, k, 3), thumb first: aperture = mean
+    thumb-to-tip distance, spread = mean pairwise distance of the other tips (None if < 2)."""
+    thumb, others = tips[:, 0], tips[:, 1:]
+    aperture = np.linalg.norm(others - thumb[:, None], axis=2).mean(axis=1)
+    pairs = list(combinations(range(others.shape[1]), 2))
+    if not pairs:
+        return aperture, None
+    spread = np.mean(
+        [np.linalg.norm(others[:, i] - others[:, j], axis=1) for i, j in pairs], axis=0
+    )
+    return aperture, spread
+
+
+def hand_tips(hand: Hand, q: FloatArray) -> FloatArray:
+    """The hand's fingertips (thumb first) in its palm frame, (T, k, 3) [m]."""
+    from retarget.bench.inputs import hand_fingertip_vectors
+
+    keys = ["thumb", *[k for k in hand.fingertip_frames if k != "thumb"]]
+    return hand_fingertip_vectors(hand, q, keys)
+
+
+def max_jump(q: FloatArray) -> float:
+    """The largest absolute change of any value between consecutive frames."""
+    return float(np.abs(np.diff(q, axis=0)).max()) if len(q) > 1 else 0.0
+
+
+def lipschitz_estimate(x: FloatArray, y: FloatArray, pairs: int = RANDOM_PAIRS) -> float:
+    """max ||y_i - y_j|| / ||x_i - x_j|| over consecutive frames and seeded random pairs (pairs
+    with ||x_i - x_j|| below 1e-9 are skipped). ``x`` (T, a), ``y`` (T, b)."""
+    if len(x) < 2:
+        return float("nan")
+    rng = np.random.default_rng(SEED)
+    i = np.concatenate([np.arange(len(x) - 1), rng.integers(0, len(x), pairs)])
+    j = np.concatenate([np.arange(1, len(x)), rng.integers(0, len(x), pairs)])
+    dx = np.linalg.norm(x[i] - x[j], axis=1)
+    dy = np.linalg.norm(y[i] - y[j], axis=1)
+    ok = dx > 1e-9
+    return float((dy[ok] / dx[ok]).max()) if ok.any() else float("nan")
+
+
+# --------------------------------------------------------------------------- rows
+def _failure(row: QualityRow, exc: BaseException, what: str) -> QualityRow:
+    row.status = f"{what}: " + re.sub(r"\s+", " ", f"{type(exc).__name__}: {exc}")[:160]
+    return row
+
+
+def quality_row(
+    data: QualityInput, slave: str, method: str, registry: RegistryArg = None
+) -> QualityRow:
+    """One (recording, slave, method) row; hands looked up in ``registry`` (and the default
+    registry folders)."""
+    from retarget.api import load_hand, mapping
+
+    row = QualityRow(recording=data.label, master=data.master, slave=slave, method=method)
+    master = load_hand(data.master, registry)
+    try:
+        m = mapping(master, slave, method=method, registry=registry)
+    except Exception as exc:  # a pair a method cannot map is a row saying so
+        return _failure(row, exc, "n/a")
+    m.reset()
+    if data.q is not None:
+        q_master = data.q
+        result = m.map(q_master)
+        x = q_master
+        master_tips = hand_tips(master, q_master)
+        row.master_max_jump = max_jump(q_master)
+    else:
+        assert data.keypoints is not None
+        if not hasattr(m, "map_keypoints"):
+            row.status = f"n/a: the {method} method takes joint angles, not keypoints"
+            return row
+        try:
+            result = m.map_keypoints(data.keypoints)
+        except Exception as exc:
+            return _failure(row, exc, "failed")
+        from retarget.bench.inputs import keypoint_vectors
+
+        keys = ["thumb", "index", "middle", "ring", "pinkie"]
+        master_tips = keypoint_vectors(data.keypoints, keys)
+        x = master_tips.reshape(len(master_tips), -1)
+        row.lipschitz_unit = "rad/m"
+        row.extra["input"] = "MediaPipe keypoints (map_keypoints)"
+    q_slave = np.atleast_2d(result.q)
+    row.frames = len(q_slave)
+    row.violations = int(result.clamped)
+    row.violation_frames = int(result.clamped_frames)
+    row.max_jump = max_jump(q_slave)
+    if row.master_max_jump:
+        row.jump_ratio = row.max_jump / row.master_max_jump
+    row.lipschitz = lipschitz_estimate(x, q_slave)
+    matrix = getattr(m, "_matrix", None)
+    if method == "subspace" and matrix is not None:
+        row.lipschitz_bound = float(np.linalg.norm(matrix, 2))
+    frames = data.semantic_frames if data.semantic_frames is not None else list(range(row.frames))
+    slave_hand = m.slave
+    a_m, s_m = aperture_spread(master_tips[frames])
+    a_s, s_s = aperture_spread(hand_tips(slave_hand, q_slave[frames]))
+    row.aperture_rho = spearman(a_m, a_s)
+    if s_m is not None and s_s is not None:
+        row.spread_rho = spearman(s_m, s_s)
+    row.extra["semantic_frames"] = len(frames)
+    return row
+
+
+def quality_rows(
+    inputs: list[QualityInput],
+    slaves: list[str],
+    methods: list[str],
+    registry: RegistryArg = None,
+) -> list[QualityRow]:
+    """Every (recording, slave, method) row, in that order."""
+    rows = []
+    for data in inputs:
+        for slave in slaves:
+            if slave == data.master:
+                continue
+            for method in methods:
+                rows.append(quality_row(data, slave, method, registry))
+    return rows

@@ -1,0 +1,333 @@
+"""One benchmark run: speed, peers, quality; the targets checked; the report written."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from retarget.registry import RegistryArg
+
+#: The issue's targets.
+TARGET_ONE_FRAME_US = 3.0
+TARGET_BATCH_MFPS = 20.0
+TARGET_ARM_US = 300.0
+TARGET_LIST_S = 1.0
+TARGET_DEMO_MB = 400.0
+
+
+@dataclass(frozen=True)
+class Settings:
+    """How much to measure: ``quick`` takes seconds (for tests), full a few minutes."""
+
+    one_frame_calls: int
+    batch_frames: int
+    batch_repeats: int
+    fingertip_frames: int
+    arm_steps: int
+    child_repeats: int
+    peer_stride: int
+    peer_repeats: int
+    quality_stride: int
+    quality_slaves: tuple[str, ...] | None  # None: every registered hand
+
+    @classmethod
+    def for_mode(cls, quick: bool) -> Settings:
+        if quick:
+            return cls(2000, 100_000, 2, 10, 30, 1, 40, 1, 12, ("sdh8", "allegro"))
+        return cls(200_000, 1_000_000, 5, 200, 500, 5, 1, 2, 1, None)
+
+
+def _inputs_for_peers(stride: int) -> tuple[list[tuple[str, Any, Any]], list[str]]:
+    from retarget.api import load_hand
+    from retarget.bench.inputs import (
+        MEDIAPIPE_FILE,
+        demo_recording,
+        hand_fingertip_vectors,
+        keypoint_vectors,
+        load_mediapipe,
+        shared_file,
+    )
+    from retarget.bench.peers import FINGERS
+
+    notes = []
+    human = load_hand("human")
+    q = demo_recording().for_hand(human)[::stride]
+    inputs: list[tuple[str, Any, Any]] = []
+    path = shared_file(MEDIAPIPE_FILE)
+    if path is not None:
+        keypoints = load_mediapipe(path)[::stride]
+        inputs.append(
+            (
+                f"MediaPipe keypoints ({len(keypoints)} frames)",
+                keypoint_vectors(keypoints, FINGERS),
+                None,
+            )
+        )
+    else:
+        notes.append(f"{MEDIAPIPE_FILE} not found (shared data folder): its peer rows are left out")
+    inputs.append(
+        (
+            f"demo recording fingertips ({len(q)} frames)",
+            hand_fingertip_vectors(human, q, FINGERS),
+            q,
+        )
+    )
+    return inputs, notes
+
+
+def _quality_inputs(stride: int) -> tuple[list[Any], list[str]]:
+    from retarget.api import load_hand
+    from retarget.bench.inputs import (
+        CYBERGLOVE_FILE,
+        MEDIAPIPE_FILE,
+        cyberglove_to_human,
+        demo_key_frames,
+        demo_recording,
+        load_mediapipe,
+        read_cyberglove,
+        shared_file,
+    )
+    from retarget.bench.quality import QualityInput
+
+    human = load_hand("human")
+    q = demo_recording().for_hand(human)
+    keys, _ = demo_key_frames(len(q))
+    frames = sorted(set(range(0, len(q), stride)) | set(keys))
+    semantic = [frames.index(k) for k in keys]
+    inputs = [
+        QualityInput(
+            f"demo ({len(frames)} of {len(q)} frames)",
+            "human",
+            q=q[frames],
+            semantic_frames=semantic,
+        )
+    ]
+    notes = []
+    glove = shared_file(CYBERGLOVE_FILE)
+    if glove is not None:
+        time_s, angles = read_cyberglove(glove)
+        mapped = cyberglove_to_human(human, angles, time_s)
+        g = mapped.q[::stride]
+        inputs.append(QualityInput(f"CyberGlove GraspDB14 ({len(g)} frames)", "human", q=g))
+        notes.append(
+            f"CyberGlove: {CYBERGLOVE_FILE} read from the shared data folder at bench time (not "
+            "shipped); its 23 columns mapped onto the human model by "
+            "retarget.bench.inputs.CYBERGLOVE_TO_HUMAN (flexion columns negated, T-MCPJ kept, "
+            "abductions signed so the fingers spread at rest, thumb rotation negated and shifted "
+            "-0.38 rad; index abduction from I-AA, which varies in this file, MI-AA unused), "
+            f"then clamped to the model's limits ({mapped.clamped} values clamped, "
+            f"{mapped.rate_hz:.0f} Hz)"
+        )
+    else:
+        notes.append(f"{CYBERGLOVE_FILE} not found: no CyberGlove quality rows")
+    mp = shared_file(MEDIAPIPE_FILE)
+    if mp is not None:
+        keypoints = load_mediapipe(mp)[:: max(1, stride // 2)]
+        inputs.append(
+            QualityInput(
+                f"MediaPipe keypoints ({len(keypoints)} frames)", "human", keypoints=keypoints
+            )
+        )
+    return inputs, notes
+
+
+def _targets(speed: list[dict[str, Any]], peers: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    def rows(group: str, contains: str = "") -> list[dict[str, Any]]:
+        return [
+            r
+            for r in speed
+            if r["group"] == group and contains in r["name"] and r["status"] == "ok"
+        ]
+
+    out = []
+    one = rows("subspace", "m(q)")
+    if one:
+        worst = max(r["median_us"] for r in one)
+        out.append({"target": f"subspace one frame median <= {TARGET_ONE_FRAME_US:g} us",
+                    "measured": f"{worst:.2f} us (slowest pair)", "met": worst <= TARGET_ONE_FRAME_US})  # fmt: skip
+    batch = [r for r in rows("batch") if r["name"].endswith("m(Q)")]
+    if batch:
+        low = min(r["value"] for r in batch)
+        out.append({"target": f"batch >= {TARGET_BATCH_MFPS:g} M frames/s, one core",
+                    "measured": f"{low:.1f} M frames/s (m(Q), slowest pair)", "met": low >= TARGET_BATCH_MFPS})  # fmt: skip
+        buffered = [r for r in rows("batch") if "out=buf" in r["name"]]
+        if buffered:
+            lowb = min(r["value"] for r in buffered)
+            out.append({"target": f"batch >= {TARGET_BATCH_MFPS:g} M frames/s into a preallocated output",
+                        "measured": f"{lowb:.1f} M frames/s (m(Q, out=buf))", "met": lowb >= TARGET_BATCH_MFPS})  # fmt: skip
+    for label in sorted({p["input"] for p in peers}):
+        ours = next(
+            (
+                p
+                for p in peers
+                if p["input"] == label and p["method"].startswith("retarget fingertip")
+            ),
+            None,
+        )
+        dexi = next(
+            (p for p in peers if p["input"] == label and p["method"].startswith("dexi-rs")), None
+        )
+        if ours and dexi and ours["status"] == "ok" and dexi["status"] == "ok":
+            met = (
+                ours["median_us"] < dexi["median_us"]
+                and ours["error_mean_mm"] <= dexi["error_mean_mm"]
+            )
+            measured = (f"ours {ours['median_us']:.0f} us, {ours['error_mean_mm']:.1f} mm; dexi-rs "
+                        f"{dexi['median_us']:.0f} us, {dexi['error_mean_mm']:.1f} mm")  # fmt: skip
+        else:
+            met, measured = (
+                None,
+                "not measured: "
+                + ", ".join(
+                    f"{p['method']}: {p['status']}"
+                    for p in (ours, dexi)
+                    if p and p["status"] != "ok"
+                ),
+            )
+        out.append({"target": f"fingertip faster than dexi-rs at <= error, Allegro, {label}",
+                    "measured": measured, "met": met})  # fmt: skip
+    arm = rows("arm")
+    if arm:
+        worst = max(r["median_us"] for r in arm)
+        out.append({"target": f"arm-following step median <= {TARGET_ARM_US / 1000:g} ms",
+                    "measured": f"{worst / 1000:.3f} ms", "met": worst <= TARGET_ARM_US})  # fmt: skip
+    else:
+        out.append(
+            {
+                "target": "arm-following step median <= 0.3 ms",
+                "measured": "not available",
+                "met": None,
+            }
+        )
+    listing = rows("start-up", "retarget list")
+    if listing:
+        value = listing[0]["value"]
+        out.append({"target": f"`retarget list` < {TARGET_LIST_S:g} s", "measured": f"{value:.3f} s",
+                    "met": value < TARGET_LIST_S})  # fmt: skip
+    demo = rows("memory", "retarget demo")
+    if demo:
+        mb = demo[0]["value"] * 2**20 / 1e6
+        out.append({"target": f"`retarget demo` peak memory < {TARGET_DEMO_MB:g} MB",
+                    "measured": f"{mb:.0f} MB", "met": mb < TARGET_DEMO_MB})  # fmt: skip
+    return out
+
+
+def run_benchmarks(
+    quick: bool = False,
+    output_dir: str | Path | None = "benchmarks/results",
+    skip_peers: bool = False,
+    command: str = "retarget bench",
+    blas_note: str = "",
+    log: Any = None,
+    registry: RegistryArg = None,
+) -> dict[str, Any]:
+    """Measure everything; write ``bench.md`` and ``bench.json`` to ``output_dir`` (unless
+    None); return the result (what the JSON holds). ``registry``: extra descriptor folders
+    whose hands join the quality table (full mode); ``log``: a stream for progress lines."""
+    from retarget.bench import peers as peer_module
+    from retarget.bench import quality as quality_module
+    from retarget.bench import speed
+    from retarget.bench.fingertip_adapter import fingertip_available
+    from retarget.bench.machine import describe_machine
+    from retarget.bench.report import write_report
+    from retarget.mappings import METHODS
+    from retarget.registry import hand_names
+
+    def say(text: str) -> None:
+        if log is not None:
+            print(text, file=log, flush=True)
+
+    start = time.perf_counter()
+    machine = describe_machine(blas_note)  # before the peers load their own libraries
+    s = Settings.for_mode(quick)
+    notes: list[str] = []
+    has_fingertip = fingertip_available()
+
+    say("speed: subspace")
+    rows = speed.subspace_one_frame(("sdh8", "allegro"), s.one_frame_calls)
+    rows += speed.subspace_batch(("sdh8", "allegro"), s.batch_frames, s.batch_repeats)
+    say("speed: fingertip, arm")
+    rows += speed.fingertip_per_frame(("sdh8", "allegro"), s.fingertip_frames)
+    rows.append(speed.arm_step("sdh8", s.arm_steps))
+    say("speed: start-up, memory")
+    rows += speed.startup_rows(s.child_repeats)
+    rows += speed.memory_rows(has_fingertip)
+
+    say("peers")
+    peer_inputs, peer_notes = _inputs_for_peers(s.peer_stride)
+    notes += peer_notes
+    peer_rows, peer_config = peer_module.peer_rows(peer_inputs, s.peer_repeats, skip_peers)
+
+    say("quality")
+    q_inputs, q_notes = _quality_inputs(s.quality_stride)
+    notes += q_notes
+    if s.quality_slaves is not None:
+        slaves = list(s.quality_slaves)
+    else:
+        from retarget.api import load_hand
+
+        slaves = [
+            n
+            for n in hand_names(registry)
+            if load_hand(n, registry).kind == "hand" and n != "human"
+        ]
+    quality = quality_module.quality_rows(q_inputs, slaves, list(METHODS), registry)
+
+    speed_dicts = [r.as_dict() for r in rows]
+    peer_dicts = [r.as_dict() for r in peer_rows]
+    notes += [
+        "Times: time.perf_counter_ns around each call; median and 99th percentile. Batch: best of "
+        f"{s.batch_repeats} runs, one BLAS thread (threadpoolctl). Ratios against dexi-rs are per "
+        "input, measured in the same process run.",
+        "Side by side: every method gets the same wrist -> thumb/index/middle/ring tip vectors "
+        "in the hand frame (+z toward the middle finger, +y toward the thumb, x = y x z; for "
+        "MediaPipe estimated per frame from the wrist, index MCP and middle MCP keypoints, the "
+        "operator frame of dex-retargeting's examples) and is scored on our Allegro model: mean "
+        "over the four fingers of ||(tip - palm)(q) - 1.6 v||. Peer config: "
+        f"{peer_config['config_source']} with urdf_path = our processed Allegro URDF (geometry "
+        "stripped), origin link = our palm frame (their 'wrist' spot, 95 mm below palm_link), "
+        "low_pass_alpha = 1 (filter off). Our fingertip mapping gets the same targets "
+        "(map_tips, scale 1.6). The subspace mapping maps joint angles and has no fingertip "
+        "objective; its error is for reference.",
+        "Quality: violations = slave joint values outside the limits before clamping; max jump "
+        "[rad] between consecutive frames and its ratio to the master's; Lipschitz estimate over "
+        "consecutive frames and 2000 seeded random pairs (bound: spectral norm of the subspace "
+        "matrix); rho = Spearman rank correlation master vs slave of aperture (thumb tip to "
+        "finger tips) and spread (between finger tips) over the held calibration poses and "
+        "grasps (demo) or every frame (real recordings).",
+    ]
+    result: dict[str, Any] = {
+        "command": command,
+        "mode": "quick" if quick else "full",
+        "machine": machine,
+        "settings": s.__dict__ | {"quality_slaves": slaves},
+        "speed": speed_dicts,
+        "peers": peer_dicts,
+        "peer_config": peer_config,
+        "quality": [r.as_dict() for r in quality],
+        "targets": _targets(speed_dicts, peer_dicts),
+        "notes": notes,
+    }
+    result["elapsed_s"] = round(time.perf_counter() - start, 1)
+    result = _clean(result)
+    if output_dir is not None:
+        write_report(result, output_dir)
+    return result
+
+
+def _clean(value: Any) -> Any:
+    """NaN/Inf -> None, numpy scalars -> Python, recursively (strict JSON)."""
+    if isinstance(value, dict):
+        return {k: _clean(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_clean(v) for v in value]
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and not np.isfinite(value):
+        return None
+    return value

@@ -1,0 +1,304 @@
+"""Our own speed rows: subspace one frame and batch, fingertip per frame, arm-following step,
+start-up, memory. Each row is a :class:`SpeedRow`; a part that cannot run (a module not there
+yet, a failing child process) gives a row whose ``status`` says why."""
+
+from __future__ import annotations
+
+import functools
+import inspect
+import os
+import re
+import shutil
+import sys
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from retarget.bench.timing import best_seconds, run_child, thread_limit, time_calls
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass
+class SpeedRow:
+    """One measurement. ``value`` is in ``unit``; ``median``/``p99`` for per-call times [us]."""
+
+    name: str
+    group: str
+    median_us: float | None = None
+    p99_us: float | None = None
+    value: float | None = None
+    unit: str = ""
+    error_mm: float | None = None
+    status: str = "ok"
+    note: str = ""
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def as_dict(self) -> dict[str, Any]:
+        """JSON-ready (floats rounded)."""
+        out: dict[str, Any] = {"name": self.name, "group": self.group}
+        for key in ("median_us", "p99_us", "value", "error_mm"):
+            v = getattr(self, key)
+            out[key] = None if v is None else round(float(v), 4)
+        out.update(unit=self.unit, status=self.status, note=self.note, **self.extra)
+        return out
+
+
+def _failed(name: str, group: str, exc: BaseException, what: str = "not available") -> SpeedRow:
+    text = re.sub(r"\s+", " ", f"{type(exc).__name__}: {exc}")[:160]
+    return SpeedRow(name=name, group=group, status=f"{what}: {text}")
+
+
+def demo_q() -> FloatArray:
+    """The demo recording in the human hand's joint order, (T, 23) [rad]."""
+    from retarget.api import load_hand
+    from retarget.bench.inputs import demo_recording
+
+    return demo_recording().for_hand(load_hand("human"))
+
+
+# --------------------------------------------------------------------------- subspace
+def subspace_one_frame(slaves: tuple[str, ...], calls: int) -> list[SpeedRow]:
+    """``mapping(q)`` and ``mapping.map(q)`` for one frame, cycling through the demo frames."""
+    from retarget.api import mapping
+
+    frames = [np.array(q) for q in demo_q()]
+    rows = []
+    for slave in slaves:
+        m = mapping("human", slave)
+        for label, fn in (("m(q)", m), ("m.map(q) (with clamp counts)", m.map)):
+            with thread_limit(1):
+                stats = time_calls(fn, frames, calls, warmup=min(calls, 2000))
+            rows.append(
+                SpeedRow(
+                    name=f"subspace human->{slave}, one frame, {label}",
+                    group="subspace",
+                    median_us=stats.median_us,
+                    p99_us=stats.p99_us,
+                    extra={"calls": stats.calls},
+                )
+            )
+    return rows
+
+
+def subspace_batch(slaves: tuple[str, ...], frames: int, repeats: int) -> list[SpeedRow]:
+    """A recording of ``frames`` frames (the demo recording tiled, seeded noise) mapped at once,
+    one BLAS thread: frames per second of ``m(Q)``, ``m.map(Q)``, and ``m(Q, out=buf)`` where
+    the mapping offers a preallocated output."""
+    from retarget.api import mapping
+
+    base = demo_q()
+    rng = np.random.default_rng(5)
+    reps = -(-frames // len(base))
+    Q = np.tile(base, (reps, 1))[:frames] + rng.normal(0.0, 0.01, (frames, base.shape[1]))
+    rows = []
+    for slave in slaves:
+        m = mapping("human", slave)
+        calls: list[tuple[str, Callable[[], Any]]] = [
+            ("m(Q)", functools.partial(m, Q)),
+            ("m.map(Q)", functools.partial(m.map, Q)),
+        ]
+        if "out" in inspect.signature(m.__call__).parameters:
+            buf = np.empty((frames, m.slave.n))
+            calls.append(("m(Q, out=buf)", functools.partial(m, Q, out=buf)))  # type: ignore[call-arg]
+        for label, fn in calls:
+            with thread_limit(1):
+                seconds = best_seconds(fn, repeats)
+            rows.append(
+                SpeedRow(
+                    name=f"subspace human->{slave}, batch of {frames:.0e} frames, {label}",
+                    group="batch",
+                    value=frames / seconds / 1e6,
+                    unit="M frames/s",
+                    extra={"frames": frames, "best_of": repeats, "blas_threads": 1},
+                )
+            )
+    return rows
+
+
+# --------------------------------------------------------------------------- fingertip
+def _map_keep_residual(m: Any, residual: list[float], q: FloatArray) -> None:
+    """``m.map(q)``, appending its largest residual [m] (NaN without one) to ``residual``."""
+    result = m.map(q)
+    residual.append(float(np.max(result.residual)) if result.residual is not None else np.nan)
+
+
+def fingertip_per_frame(slaves: tuple[str, ...], frames: int) -> list[SpeedRow]:
+    """Fingertip mapping (mink) of the demo recording frame by frame (warm starts): time per
+    frame and the mapping's own residual (largest fingertip distance to its target) [mm]."""
+    from retarget.api import mapping
+    from retarget.bench.fingertip_adapter import fingertip_available
+
+    rows = []
+    q = demo_q()
+    step = max(1, len(q) // frames)
+    sequence = [np.array(x) for x in q[::step][:frames]]
+    for slave in slaves:
+        name = f"fingertip human->{slave}, one frame (mink)"
+        if not fingertip_available():
+            rows.append(
+                SpeedRow(
+                    name=name,
+                    group="fingertip",
+                    status="not available: retarget.mappings.fingertip is not committed yet",
+                )
+            )
+            continue
+        try:
+            m = mapping("human", slave, method="fingertip")
+            residual: list[float] = []
+            m.reset()
+            stats = time_calls(
+                functools.partial(_map_keep_residual, m, residual), sequence, len(sequence), 0
+            )
+        except Exception as exc:
+            rows.append(_failed(name, "fingertip", exc, "failed"))
+            continue
+        res = np.array(residual) * 1e3
+        rows.append(
+            SpeedRow(
+                name=name,
+                group="fingertip",
+                median_us=stats.median_us,
+                p99_us=stats.p99_us,
+                error_mm=float(np.nanmean(res)),
+                note="error: mean over frames of the largest fingertip-to-target distance "
+                "(the mapping's residual, descriptor scale)",
+                extra={
+                    "frames": len(sequence),
+                    "error_p95_mm": round(float(np.nanpercentile(res, 95)), 3),
+                },
+            )
+        )
+    return rows
+
+
+# --------------------------------------------------------------------------- arm
+def arm_step(hand: str, steps: int) -> SpeedRow:
+    """One :meth:`retarget.arm.ArmFollower.step` (UR5 + hand) along the bundled demo wrist
+    poses, the hand's joints from the subspace mapping of the demo recording."""
+    name = f"arm following step, ur5+{hand} (mink)"
+    try:
+        from retarget.api import mapping
+        from retarget.arm import ArmFollower
+        from retarget.poses import read_poses
+        from retarget.resources import data_dir
+    except Exception as exc:
+        return _failed(name, "arm", exc)
+    try:
+        poses = read_poses(data_dir() / "demo_wrist_poses.csv")
+        mats = poses.matrices()
+        q_hand = mapping("human", hand)(demo_q())
+        dt = float(np.median(np.diff(poses.time))) if len(poses) > 1 else 0.01
+        follower = ArmFollower("ur5", hand, dt=dt)
+        follower.reset()
+        n = min(steps, len(mats))
+        inputs = [(mats[i % len(mats)], q_hand[i % len(q_hand)]) for i in range(n)]
+        errors = []
+
+        def call(x: tuple[FloatArray, FloatArray]) -> None:
+            errors.append(follower.step(x[0], x[1]).position_error_m)
+
+        stats = time_calls(call, inputs, n, warmup=0)
+    except Exception as exc:
+        return _failed(name, "arm", exc, "failed")
+    return SpeedRow(
+        name=name,
+        group="arm",
+        median_us=stats.median_us,
+        p99_us=stats.p99_us,
+        error_mm=float(np.mean(errors) * 1e3),
+        note="error: mean palm position error after the step (demo wrist poses)",
+        extra={"steps": n},
+    )
+
+
+# --------------------------------------------------------------------------- start-up, memory
+def retarget_command() -> list[str]:
+    """How to run the ``retarget`` command of this interpreter's installation."""
+    script = os.path.join(os.path.dirname(sys.executable), "retarget")
+    if os.path.exists(script):
+        return [script]
+    found = shutil.which("retarget")
+    return [found] if found else [sys.executable, "-m", "retarget.cli.main"]
+
+
+LOAD_PAIR = (
+    "import time; t = time.perf_counter(); import retarget; "
+    "m = retarget.mapping('human', 'allegro'); print(time.perf_counter() - t)"
+)
+HOLD_FINGERTIP = (
+    "import numpy as np, retarget; m = retarget.mapping('human', 'allegro', method='fingertip'); "
+    "h = retarget.load_hand('human'); m(np.array(h.origin)); print('ok')"
+)
+HOLD_SUBSPACE = (
+    "import numpy as np, retarget; m = retarget.mapping('human', 'allegro'); "
+    "h = retarget.load_hand('human'); m(np.array(h.origin)); print('ok')"
+)
+
+
+def _child_row(name: str, group: str, argv: list[str], repeats: int, what: str) -> SpeedRow:
+    runs = []
+    for _ in range(repeats):
+        run = run_child(argv, measure_rss=what == "rss")
+        if run.returncode != 0:
+            last = (run.stderr.strip().splitlines() or ["(no output)"])[-1]
+            return SpeedRow(
+                name=name, group=group, status=f"failed (exit {run.returncode}): {last[:160]}"
+            )
+        runs.append(run)
+    if what == "wall":
+        walls = sorted(r.wall_s for r in runs)
+        return SpeedRow(
+            name=name, group=group, value=float(np.median(walls)), unit="s",
+            extra={"runs": repeats, "min_s": round(walls[0], 4)},
+        )  # fmt: skip
+    if what == "inner":
+        inner = sorted(float(r.stdout.strip().splitlines()[-1]) for r in runs)
+        return SpeedRow(
+            name=name, group=group, value=float(np.median(inner)), unit="s",
+            extra={"runs": repeats, "min_s": round(inner[0], 4)},
+        )  # fmt: skip
+    peak = max(r.peak_rss_mib for r in runs)
+    return SpeedRow(name=name, group=group, value=peak, unit="MiB", extra={"runs": repeats})
+
+
+def startup_rows(repeats: int) -> list[SpeedRow]:
+    """``retarget list`` wall time, and importing + loading the human -> allegro pair in a
+    fresh process (no cache shared with this one)."""
+    return [
+        _child_row("`retarget list` wall time", "start-up", [*retarget_command(), "list"], repeats, "wall"),
+        _child_row(
+            "import + load pair human->allegro (fresh process)", "start-up",
+            [sys.executable, "-c", LOAD_PAIR], repeats, "inner",
+        ),
+    ]  # fmt: skip
+
+
+def memory_rows(fingertip: bool) -> list[SpeedRow]:
+    """Peak RSS of ``retarget demo`` and of processes holding a mapping."""
+    demo = [*retarget_command(), "demo"]
+    helptext = run_child([*demo, "--help"]).stdout
+    if "--no-view" in helptext:
+        demo.append("--no-view")
+    label = "retarget demo --no-view" if demo[-1] == "--no-view" else "retarget demo"
+    rows = [_child_row(f"peak RSS, `{label}`", "memory", demo, 1, "rss")]
+    rows.append(
+        _child_row("peak RSS, process holding subspace human->allegro", "memory",
+                   [sys.executable, "-c", HOLD_SUBSPACE], 1, "rss")
+    )  # fmt: skip
+    name = "peak RSS, process holding fingertip human->allegro"
+    if fingertip:
+        rows.append(_child_row(name, "memory", [sys.executable, "-c", HOLD_FINGERTIP], 1, "rss"))
+    else:
+        rows.append(
+            SpeedRow(
+                name=name,
+                group="memory",
+                status="not available: retarget.mappings.fingertip is not committed yet",
+            )
+        )
+    return rows
