@@ -1,0 +1,442 @@
+"""The meshcat viewer without a browser: scene geometry per hand, the pair viewer's updates,
+the HTML export, the server's binding, and `retarget view` / `render` / `demo` end to end."""
+
+from __future__ import annotations
+
+import base64
+import re
+import socket
+from pathlib import Path
+
+import numpy as np
+import pytest
+import umsgpack
+
+import retarget
+from retarget.cli.main import main
+from retarget.mappings import METHODS
+from retarget.recording import Recording, read_recording, write_recording
+from retarget.registry import hand_names
+from retarget.resources import data_dir
+from retarget.viewer import PairViewer, ViewerError
+from retarget.viewer.html import SceneRecorder, animation_frames, render_html, write_html
+from retarget.viewer.pair_viewer import ROOT, loop_schedule, playback_times
+from retarget.viewer.scene import HandVisual
+from retarget.viewer.server import MeshcatServer
+from retarget.viewer.session import display_available, prepare
+
+DEMO = data_dir() / "demo_human.csv"
+HANDS = hand_names()
+
+
+def run(capsys: pytest.CaptureFixture[str], *argv: str) -> tuple[int, str, str]:
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+@pytest.fixture(scope="module")
+def demo() -> Recording:
+    return read_recording(DEMO)
+
+
+@pytest.fixture
+def short_input(tmp_path: Path, demo: Recording) -> Path:
+    """Every 40th frame of the demo recording (17 frames, with its time column)."""
+    path = tmp_path / "short.csv"
+    assert demo.time is not None
+    write_recording(path, Recording(demo.q[::40], demo.joint_names, demo.time[::40]))
+    return path
+
+
+# ----------------------------------------------------------------------------- scene
+@pytest.mark.parametrize("name", HANDS)
+def test_every_hand_has_drawable_geometry(name: str) -> None:
+    hand = retarget.load_hand(name)
+    visual = HandVisual(hand)
+    assert visual.parts, f"{name}: nothing to draw"
+    assert not visual.skipped
+    placements = visual.joint_placements(hand.origin)
+    assert placements.shape == (len(visual.joint_ids), 4, 4)
+    assert np.all(np.isfinite(placements))
+    for part in visual.parts:
+        assert part.placement.shape == (4, 4) and np.all(np.isfinite(part.placement))
+
+
+@pytest.mark.parametrize("name", ["allegro", "dex3", "panda_hand", "ur5"])
+def test_example_robot_data_hands_use_their_meshes(name: str) -> None:
+    visual = HandVisual(retarget.load_hand(name))
+    formats = {Path(p.source).suffix.lower() for p in visual.parts}
+    assert formats & {".stl", ".dae"}, formats
+
+
+@pytest.mark.parametrize("name", ["human", "sdh8", "sdh"])
+def test_project_urdfs_use_primitives(name: str) -> None:
+    visual = HandVisual(retarget.load_hand(name))
+    assert {p.source for p in visual.parts} <= {"Box", "Sphere", "Cylinder"}
+
+
+def test_joint_placements_match_pinocchio_fk() -> None:
+    hand = retarget.load_hand("sdh8")
+    visual = HandVisual(hand)
+    rng = np.random.default_rng(4)
+    q = rng.uniform(hand.lower, hand.upper)
+    tips = hand.frame_placements(q, ["f1_tip"])[0]
+    frame = hand.model.frames[hand.model.getFrameId("f1_tip")]
+    joint_T = visual.joint_placements(q)[visual.joint_ids.index(frame.parentJoint)]
+    np.testing.assert_allclose(joint_T @ frame.placement.homogeneous, tips, atol=1e-12)
+
+
+# ----------------------------------------------------------------------------- pair viewer
+@pytest.fixture(scope="module")
+def pair() -> tuple[retarget.hand.Hand, retarget.hand.Hand]:  # type: ignore[name-defined]
+    m = retarget.mapping("human", "sdh8")
+    return m.master, m.slave
+
+
+def test_update_sends_only_what_changed(pair: tuple) -> None:  # type: ignore[type-arg]
+    master, slave = pair
+    viewer = PairViewer(master, slave)
+    assert viewer.update(master.origin, slave.origin) == 0  # drawn at the origin already
+    q = np.array(master.origin)
+    q[master.joint_names.index("index_pip")] += 0.3
+    sent = viewer.update(q, slave.origin)
+    # the index PIP and DIP links move, and the master's subspace marker
+    assert sent == 3
+    assert viewer.update(q, slave.origin) == 0
+    qs = np.array(slave.origin)
+    qs[slave.joint_names.index("f1_dist")] += 0.2
+    assert viewer.update(q, qs) == 2  # slave's f1 distal link, the slave's marker
+    assert viewer.stats.calls >= 4 and viewer.stats.transforms >= 5
+
+
+def test_update_checks_shapes(pair: tuple) -> None:  # type: ignore[type-arg]
+    master, slave = pair
+    viewer = PairViewer(master, slave)
+    with pytest.raises(retarget.InputError, match="master joint values: expected 23 values"):
+        viewer.update(np.zeros(8), slave.origin)
+    with pytest.raises(retarget.InputError, match="slave joint values: .*NaN"):
+        viewer.update(master.origin, np.full(8, np.nan))
+
+
+def test_hands_stand_side_by_side(pair: tuple) -> None:  # type: ignore[type-arg]
+    master, slave = pair
+    viewer = PairViewer(master, slave)
+    tree = viewer.window.tree
+
+    def root_y(role: str) -> float:
+        data = umsgpack.unpackb(tree["meshcat"]["retarget"][role].transform)
+        return float(np.array(data["matrix"]).reshape(4, 4).T[1, 3])
+
+    assert root_y("master") < -0.1 and root_y("slave") > 0.1
+
+
+def test_subspace_marker_follows_t(pair: tuple) -> None:  # type: ignore[type-arg]
+    master, slave = pair
+    viewer = PairViewer(master, slave)
+    m = retarget.mapping(master, slave)
+    curl = master.subspace.from_subspace([0.0, 0.0, 0.8])
+    a = viewer.frame_transforms(master.origin, m(master.origin))
+    b = viewer.frame_transforms(curl, m(curl))
+    marker = f"{ROOT}/subspace/marker_master"
+    # curl is the cube's vertical axis: the master marker rises by 0.8 of the slave's curl range
+    rise = b[marker][2, 3] - a[marker][2, 3]
+    u = viewer.cube_coordinates([0.0, 0.0, 0.8]) - viewer.cube_coordinates([0.0, 0.0, 0.0])
+    assert rise > 0 and u[2] > 0
+    np.testing.assert_allclose(rise, 0.10 * u[2], atol=1e-12)
+    np.testing.assert_allclose(viewer.cube_coordinates([9.0, 9.0, -9.0]), [1.08, 1.08, -0.08])
+
+
+def test_arm_carries_the_slave() -> None:
+    from retarget.arm import ArmHandModel
+
+    human = retarget.load_hand("human")
+    sdh8 = retarget.load_hand("sdh8")
+    ur5 = retarget.load_hand("ur5")
+    viewer = PairViewer(human, sdh8, arm=ur5)
+    rng = np.random.default_rng(7)
+    q_arm = ur5.origin + rng.uniform(-0.3, 0.3, ur5.n)
+    root = viewer.frame_transforms(human.origin, sdh8.origin, q_arm)[f"{ROOT}/slave"]
+    model = ArmHandModel(ur5, sdh8)
+    T_base_palm = model.palm_placement(q_arm, sdh8.origin)
+    T_root_palm = sdh8.frame_placements(sdh8.origin, [sdh8.palm_frame])[0]
+    # in the arm's base frame, the viewer's slave palm is where the arm model puts it
+    base = viewer._root_T["arm"]
+    np.testing.assert_allclose(np.linalg.inv(base) @ root @ T_root_palm, T_base_palm, atol=1e-9)
+    with pytest.raises(ViewerError, match="'sdh8' is a hand, not an arm"):
+        PairViewer(human, sdh8, arm=sdh8)
+
+
+def test_playback_schedule_keeps_the_recordings_timing() -> None:
+    stamps = playback_times(3, [10.0, 10.1, 10.3], 50.0)
+    np.testing.assert_allclose(stamps, [0.0, 0.1, 0.3])
+    schedule = list(loop_schedule(stamps, loops=2))
+    assert [k for k, _ in schedule] == [0, 1, 2, 0, 1, 2]
+    np.testing.assert_allclose([t for _, t in schedule], [0, 0.1, 0.3, 0.45, 0.55, 0.75])
+    np.testing.assert_allclose(playback_times(3, None, 50.0), [0, 0.02, 0.04])
+
+
+# ----------------------------------------------------------------------------- HTML
+def _animation(page: str) -> dict:  # type: ignore[type-arg]
+    blobs = re.findall(r'_b64\("([A-Za-z0-9+/=]+)"\)', page)
+    commands = [umsgpack.unpackb(base64.b64decode(b)) for b in blobs]
+    animations = [c for c in commands if c["type"] == "set_animation"]
+    assert len(animations) == 1 and commands[-1]["type"] == "set_animation"
+    return animations[0]  # type: ignore[no-any-return]
+
+
+def test_render_html_animates_the_recording(pair: tuple, demo: Recording) -> None:  # type: ignore[type-arg]
+    master, slave = pair
+    m = retarget.mapping(master, slave)
+    q = demo.for_hand(master)[:100]
+    viewer = PairViewer(master, slave, method="subspace")
+    page = render_html(viewer, q, m(q), demo.time[:100] if demo.time is not None else None)
+    assert page.startswith("<!DOCTYPE html>") and "MeshCat.Viewer" in page
+    assert "human</span>" not in page and "human (master)" in page and "sdh8 (slave)" in page
+    animation = _animation(page)
+    assert animation["options"]["play"] is True
+    assert animation["options"]["repetitions"] > 1000  # loops
+    clips = {a["path"]: a["clip"] for a in animation["animations"]}
+    assert f"{ROOT}/subspace/marker_master" in clips
+    assert any(p.startswith(f"{ROOT}/slave/") for p in clips)
+    clip = clips[f"{ROOT}/subspace/marker_master"]
+    assert clip["fps"] == pytest.approx(50.0)
+    times = [k["time"] for k in clip["tracks"][0]["keys"]]
+    assert times == list(range(100))  # one keyframe per recorded frame at 50 Hz
+
+
+def test_animation_frames_follow_the_time_column() -> None:
+    frames, fps = animation_frames(np.array([0.0, 0.01, 0.02, 0.03]))
+    assert fps == 60.0 and frames.tolist() == [0, 1, 1, 2]
+    frames, fps = animation_frames(np.array([5.0, 5.5, 6.0]))
+    assert fps == 2.0 and frames.tolist() == [0, 1, 2]
+
+
+def test_write_html_is_atomic(tmp_path: Path) -> None:
+    out = tmp_path / "page.html"
+    out.write_text("old")
+    with pytest.raises(ViewerError, match=r"must be an HTML file; accepted extensions: \.html"):
+        write_html(tmp_path / "page.txt", "new")
+    write_html(out, "<html></html>")
+    assert out.read_text() == "<html></html>"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["page.html"]
+
+
+def test_scene_recorder_replays_a_meshcat_visualizer() -> None:
+    import meshcat
+    import meshcat.geometry as mg
+
+    recorder = SceneRecorder()
+    vis = meshcat.Visualizer(window=recorder)
+    vis["box"].set_object(mg.Box([0.1, 0.1, 0.1]))
+    vis["box"].set_transform(np.eye(4))
+    vis["gone"].set_object(mg.Sphere(0.1))
+    vis["gone"].delete()
+    kinds = [umsgpack.unpackb(c)["type"] for c in recorder.packed_commands()]
+    assert kinds == ["set_object", "set_transform"]
+
+
+# ----------------------------------------------------------------------------- server
+def _listening_addresses(port: int) -> set[str]:
+    """Local addresses with a TCP socket listening on ``port`` (Linux /proc/net/tcp)."""
+    out = set()
+    for table in ("/proc/net/tcp", "/proc/net/tcp6"):
+        if not Path(table).exists():
+            continue
+        for line in Path(table).read_text().splitlines()[1:]:
+            fields = line.split()
+            address, port_hex = fields[1].rsplit(":", 1)
+            if int(port_hex, 16) == port and fields[3] == "0A":  # LISTEN
+                out.add(address)
+    return out
+
+
+def test_server_binds_localhost_only() -> None:
+    if not Path("/proc/net/tcp").exists():
+        pytest.skip("needs Linux /proc/net/tcp to read the listening address")
+    with MeshcatServer() as server:
+        assert server.web_url == f"http://127.0.0.1:{server.port}/static/"
+        assert _listening_addresses(server.port) == {"0100007F"}  # 127.0.0.1 only
+        assert server.zmq_url.startswith("tcp://127.0.0.1:")
+        window = server.window()
+        assert "MeshCat" in window.get_scene()
+        window.close()
+    assert not server.running
+
+
+def test_server_port_in_use_is_one_clear_error() -> None:
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        with pytest.raises(ViewerError, match=f"port {port} on 127.0.0.1 is already in use"):
+            MeshcatServer(port=port)
+
+
+def test_live_viewer_draws_into_the_server(pair: tuple) -> None:  # type: ignore[type-arg]
+    master, slave = pair
+    with PairViewer.serve(master, slave, method="subspace") as viewer:
+        assert viewer.url is not None and viewer.url.startswith("http://127.0.0.1:")
+        q = np.array(master.origin)
+        q[master.joint_names.index("index_mcp")] += 0.5
+        assert viewer.update(q, slave.origin) > 0
+        scene = viewer.window.get_scene()
+        assert scene.count("handle_command_bytearray") > 50
+        server = viewer.server
+    assert server is not None and not server.running
+
+
+# ----------------------------------------------------------------------------- CLI
+def test_render_cli_writes_one_page(
+    tmp_path: Path, short_input: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "pair.html"
+    code, stdout, err = run(
+        capsys, "render", "--from", "human", "--to", "allegro", "--input", str(short_input),
+        "--output", str(out),
+    )  # fmt: skip
+    assert code == 0, err
+    assert f"wrote {out}" in stdout and "17 frames" in stdout
+    page = out.read_text()
+    assert "allegro (slave)" in page and len(_animation(page)["animations"]) > 10
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["pair.html", "short.csv"]
+
+
+@pytest.mark.parametrize("method", list(METHODS))
+def test_render_every_method(
+    tmp_path: Path, short_input: Path, capsys: pytest.CaptureFixture[str], method: str
+) -> None:
+    out = tmp_path / f"{method}.html"
+    code, _, err = run(
+        capsys, "render", "--from", "human", "--to", "sdh8", "--method", method,
+        "--input", str(short_input), "--output", str(out),
+    )  # fmt: skip
+    assert code == 0, err
+    assert f"{method} mapping" in out.read_text()
+
+
+def test_render_with_the_arm(
+    tmp_path: Path, short_input: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "arm.html"
+    code, stdout, err = run(
+        capsys, "render", "--from", "human", "--to", "sdh8", "--arm", "ur5",
+        "--input", str(short_input), "--output", str(out),
+    )  # fmt: skip
+    assert code == 0, err
+    assert "human -> sdh8 on ur5" in stdout
+    clips = {a["path"] for a in _animation(out.read_text())["animations"]}
+    assert f"{ROOT}/slave" in clips and any(p.startswith(f"{ROOT}/arm/") for p in clips)
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--to", "nope"], "unknown hand 'nope'"),
+        (["--to", "sdh8", "--method", "magic"], "unknown method 'magic'"),
+        (["--to", "sdh8", "--input", "WRONG"], "columns do not match hand 'human'"),
+        (["--to", "sdh8", "--input", "MISSING"], "file not found"),
+        (["--to", "sdh8", "--arm", "allegro"], "'allegro' is a hand, not an arm"),
+        (["--to", "sdh8", "--poses", "x.csv"], "--poses gives the wrist poses an arm follows"),
+    ],
+)
+def test_render_bad_input_writes_nothing(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], argv: list[str], message: str
+) -> None:
+    wrong = tmp_path / "wrong.csv"
+    write_recording(wrong, Recording(np.zeros((2, 8)), retarget.load_hand("sdh8").joint_names))
+    argv = [{"WRONG": str(wrong), "MISSING": str(tmp_path / "missing.csv")}.get(a, a) for a in argv]
+    out = tmp_path / "out.html"
+    code, stdout, err = run(capsys, "render", "--from", "human", *argv, "--output", str(out))
+    assert code == 2
+    assert err.startswith("retarget render: error: ") and message in err
+    assert err.count("\n") == 1
+    assert not out.exists() and sorted(p.name for p in tmp_path.iterdir()) == ["wrong.csv"]
+
+
+def test_render_rejects_a_non_html_output(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    code, _, err = run(
+        capsys, "render", "--from", "human", "--to", "sdh8", "--output", str(tmp_path / "a.png")
+    )
+    assert code == 2 and "must be an HTML file; accepted extensions: .html, .htm" in err
+    assert not list(tmp_path.iterdir())
+
+
+def test_view_cli_plays_and_stops(short_input: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    code, out, err = run(
+        capsys, "view", "--from", "human", "--to", "sdh8", "--input", str(short_input),
+        "--loops", "1",
+    )  # fmt: skip
+    assert code == 0, err
+    assert re.search(r"viewer: http://127\.0\.0\.1:\d+/static/", out)
+    assert "showed 17 frames" in out and "update mean" in out
+
+
+def test_view_cli_port_in_use(capsys: pytest.CaptureFixture[str]) -> None:
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        code, _, err = run(
+            capsys, "view", "--from", "human", "--to", "sdh8", "--port", str(port),
+            "--duration", "1",
+        )  # fmt: skip
+    assert code == 2
+    assert err == (
+        f"retarget view: error: port {port} on 127.0.0.1 is already in use; choose another "
+        "with --port, or leave --port out to take the first free port from 7000\n"
+    )
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--port", "70000"], "--port 70000: not a TCP port; give a number from 1 to 65535"),
+        (["--loops", "0"], "--loops must be 1 or more, got 0"),
+        (["--duration", "-1"], "--duration must be a positive number of seconds, got -1.0"),
+        (["--host", "no.such.host.invalid"], "cannot serve on host 'no.such.host.invalid'"),
+        (["--to", "ghost"], "unknown hand 'ghost'"),
+    ],
+)
+def test_view_cli_bad_input(
+    capsys: pytest.CaptureFixture[str], argv: list[str], message: str
+) -> None:
+    args = ["view", "--from", "human", "--to", "sdh8", "--duration", "1", *argv]
+    if "--to" in argv:
+        args = ["view", "--from", "human", *argv]
+    code, _, err = run(capsys, *args)
+    assert code == 2 and message in err and err.count("\n") == 1
+
+
+def test_demo_without_display_writes_the_html(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    monkeypatch.chdir(tmp_path)
+    if display_available():
+        pytest.skip("this platform always has a display")
+    code, out, err = run(capsys, "demo")
+    assert code == 0, err
+    assert "\nallegro " in out  # the summary table is still there
+    assert "viewer (no display): human -> sdh8" in out
+    assert "wrote retarget_demo.html" in out
+    assert "sdh8 (slave)" in (tmp_path / "retarget_demo.html").read_text()
+
+
+def test_demo_no_view_html_path(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "sub" / "demo.html"
+    code, stdout, err = run(capsys, "demo", "--no-view", "--html", str(out), "--view-hand", "dex3")
+    assert code == 0, err
+    assert "viewer (--no-view): human -> dex3" in stdout and out.is_file()
+    code, _, err = run(capsys, "demo", "--no-view", "--html", str(tmp_path / "demo.txt"))
+    assert code == 2 and "must be an HTML file" in err
+
+
+def test_prepare_uses_the_demo_by_default() -> None:
+    frames = prepare("human", "panda_hand")
+    assert len(frames) == len(read_recording(DEMO))
+    assert frames.q_slave.shape == (len(frames), 1) and frames.arm is None
+    assert frames.time[0] == 0.0 and frames.time[-1] > 10
