@@ -115,7 +115,7 @@ def test_update_checks_shapes(pair: tuple) -> None:  # type: ignore[type-arg]
     viewer = PairViewer(master, slave)
     with pytest.raises(retarget.InputError, match="master joint values: expected 23 values"):
         viewer.update(np.zeros(8), slave.origin)
-    with pytest.raises(retarget.InputError, match="slave joint values: .*NaN"):
+    with pytest.raises(retarget.InputError, match=r"slave joint values: .*NaN"):
         viewer.update(master.origin, np.full(8, np.nan))
 
 
@@ -347,7 +347,7 @@ def test_render_bad_input_writes_nothing(
     write_recording(wrong, Recording(np.zeros((2, 8)), retarget.load_hand("sdh8").joint_names))
     argv = [{"WRONG": str(wrong), "MISSING": str(tmp_path / "missing.csv")}.get(a, a) for a in argv]
     out = tmp_path / "out.html"
-    code, stdout, err = run(capsys, "render", "--from", "human", *argv, "--output", str(out))
+    code, _, err = run(capsys, "render", "--from", "human", *argv, "--output", str(out))
     assert code == 2
     assert err.startswith("retarget render: error: ") and message in err
     assert err.count("\n") == 1
