@@ -10,6 +10,8 @@ from typing import Any
 from retarget.cli.common import add_command
 from retarget.mappings import METHODS
 
+INPUT_KINDS = ("joints", "keypoints")
+
 
 def register(subparsers: Any) -> None:
     """Add ``map``."""
@@ -21,14 +23,42 @@ def register(subparsers: Any) -> None:
             "Map a recording from a master hand onto a slave hand.\n\n"
             "Recordings are CSV with a header row of joint names (an optional leading 'time' "
             "column is carried through) or .npz (arrays q, joint_names, optional time); "
-            "radians (metres for prismatic joints). The output format follows its extension."
+            "radians (metres for prismatic joints). The output format follows its extension.\n\n"
+            "Methods: subspace (the paper's teleoperation subspace), joint (a per-pair table "
+            "of joint copies with sign, scale, offset), fingertip (human fingertips relative to "
+            "the wrist, scaled, solved with IK on the slave; keypoint input possible)."
         ),
     )
     p.add_argument("--from", dest="master", required=True, metavar="MASTER", help="master hand")
     p.add_argument("--to", dest="slave", required=True, metavar="SLAVE", help="slave hand")
     p.add_argument("--input", required=True, metavar="IN", help="recording (.csv or .npz)")
     p.add_argument("--output", required=True, metavar="OUT", help="output (.csv or .npz)")
-    p.add_argument("--method", default="subspace", help=f"one of: {', '.join(METHODS)}")
+    p.add_argument(
+        "--method",
+        default="subspace",
+        help=f"one of: {', '.join(METHODS)} (default subspace)",
+    )
+    p.add_argument(
+        "--input-kind",
+        choices=INPUT_KINDS,
+        default="joints",
+        help="joints: a recording of MASTER joint values (default); keypoints: an .npz with "
+        "'keypoints' (T, 21, 3) in metres in MediaPipe's order (wrist at 0) and optionally "
+        "'time' (T,), mapped with --method fingertip (MASTER gives the side: human, human_left)",
+    )
+    p.add_argument(
+        "--scale",
+        type=float,
+        metavar="S",
+        help="fingertip mapping: human-to-robot fingertip scale (default: the slave "
+        "descriptor's [fingertip] scale, else 1.5)",
+    )
+    p.add_argument(
+        "--table",
+        metavar="PATH",
+        help="joint mapping: the table file (default: MASTER__SLAVE.toml from the registry's "
+        "joint_maps folders)",
+    )
     p.add_argument("--calibration", metavar="FILE", help="operator calibration (JSON)")
     p.set_defaults(run=run)
 
@@ -36,7 +66,7 @@ def register(subparsers: Any) -> None:
 def run(args: argparse.Namespace) -> int:
     """Map the recording and write the output atomically."""
     from retarget.api import mapping
-    from retarget.errors import RecordingError
+    from retarget.errors import MappingError, RecordingError
     from retarget.recording import FORMATS, Recording, read_recording, write_recording
 
     output = Path(args.output)
@@ -45,28 +75,59 @@ def run(args: argparse.Namespace) -> int:
             f"{output}: unknown output format {output.suffix or '(no extension)'!r}; "
             f"accepted: {', '.join(FORMATS)}"
         )
+    options: dict[str, Any] = {}
+    if args.scale is not None:
+        if args.method != "fingertip":
+            raise MappingError(
+                f"--scale applies to --method fingertip only (the method is {args.method!r})"
+            )
+        options["scale"] = args.scale
+    if args.method == "joint":
+        options["table_registry"] = args.registry
+        if args.table is not None:
+            options["table"] = args.table
+    elif args.table is not None:
+        raise MappingError(
+            f"--table applies to --method joint only (the method is {args.method!r})"
+        )
+    if args.input_kind == "keypoints" and args.method != "fingertip":
+        raise MappingError(
+            f"--input-kind keypoints needs --method fingertip (the {args.method} method maps "
+            "joint values; keypoints carry fingertip positions)"
+        )
     m = mapping(
         args.master,
         args.slave,
         method=args.method,
         calibration=args.calibration,
         registry=args.registry,
+        **options,
     )
-    recording = read_recording(args.input)
-    q = recording.for_hand(m.master)
-    start = time.perf_counter()
-    result = m.map(q)
+    if args.input_kind == "keypoints":
+        from retarget.keypoints import read_keypoints
+        from retarget.mappings.fingertip import FingertipMapping
+
+        if not isinstance(m, FingertipMapping):  # pragma: no cover - checked above
+            raise MappingError("--input-kind keypoints needs --method fingertip")
+        keypoints = read_keypoints(args.input)
+        times, frames = keypoints.time, len(keypoints)
+        start = time.perf_counter()
+        result = m.map_keypoints(keypoints.keypoints)
+    else:
+        recording = read_recording(args.input)
+        q = recording.for_hand(m.master)
+        times, frames = recording.time, len(recording)
+        start = time.perf_counter()
+        result = m.map(q)
     elapsed = time.perf_counter() - start
-    write_recording(
-        output, Recording(q=result.q, joint_names=m.slave.joint_names, time=recording.time)
-    )
-    frames = len(recording)
+    write_recording(output, Recording(q=result.q, joint_names=m.slave.joint_names, time=times))
     print(
         f"mapped {frames} frames {m.master.name} -> {m.slave.name} ({m.method}) in "
         f"{elapsed * 1e3:.3f} ms ({elapsed / max(frames, 1) * 1e6:.3f} us/frame)"
     )
     print(f"clamped {result.clamped} joint values in {result.clamped_frames} frames")
     if result.residual is not None and result.residual.size:
-        print(f"residual: mean {result.residual.mean():.6g}, max {result.residual.max():.6g}")
+        unit = " m (largest fingertip error per frame)" if m.method == "fingertip" else ""
+        print(f"residual: mean {result.residual.mean():.6g}, max {result.residual.max():.6g}{unit}")
     print(f"wrote {output}")
     return 0

@@ -280,6 +280,12 @@ class FingertipIK:
 def _correspondence(
     master: Hand, slave: Hand, fingers: MappingABC[str, str] | None
 ) -> dict[str, str]:
+    if not slave.fingertip_frames:
+        raise MappingError(
+            f"fingertip mapping onto {slave.name!r}: hand {slave.name!r} has no fingertip "
+            "frames; name them in its descriptor's [frames.fingertips] and map human fingers "
+            "to them in [fingertip] map"
+        )
     spec = slave.descriptor.fingertip
     if fingers is not None:
         correspondence = dict(fingers)

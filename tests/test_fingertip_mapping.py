@@ -1,0 +1,211 @@
+"""Fingertip mapping: IK round trip on every hand, mimic joints, unreachable targets, options,
+and the three methods through ``retarget map``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import retarget
+from retarget.cli.main import main
+from retarget.errors import InputError, MappingError
+from retarget.kinematics import kinematics
+from retarget.mappings.fingertip import FingertipIK, FingertipMapping
+from retarget.recording import Recording, read_recording, write_recording
+from retarget.registry import find_descriptor, hand_names
+from retarget.resources import data_dir
+
+WITH_TIPS = [name for name in hand_names() if find_descriptor(name).fingertips]
+
+
+def test_every_hand_but_the_arm_has_fingertips() -> None:
+    assert set(hand_names()) - set(WITH_TIPS) == {"ur5"}
+
+
+@pytest.mark.parametrize("name", WITH_TIPS)
+def test_ik_round_trip_reaches_fk_targets_within_a_millimetre(name: str) -> None:
+    """Seeded random poses within the limits -> FK fingertips in the palm frame -> IK from the
+    origin -> every fingertip of every frame within 1 mm (the max, not the mean)."""
+    hand = retarget.load_hand(name)
+    kin = kinematics(hand)
+    # Joint limits give IK local minima (e.g. the human thumb pushed into thumb_rotate's limit
+    # from the origin): a frame still > 1 mm off is retried from a few other starts.
+    ik = FingertipIK(hand, max_iterations=100, tolerance=1e-5, restarts=5)
+    rng = np.random.default_rng(11)
+    poses = rng.uniform(hand.lower, hand.upper, size=(12, hand.n))
+    targets = kin.tip_positions(poses)
+    worst = 0.0
+    for pose_targets in targets:
+        ik.reset()
+        q, residual = ik.solve(pose_targets)
+        assert np.all(q >= hand.lower - 1e-6) and np.all(q <= hand.upper + 1e-6)
+        reached = kin.tip_positions(np.clip(q, hand.lower, hand.upper))
+        error = float(np.linalg.norm(reached - pose_targets, axis=-1).max())
+        assert error == pytest.approx(residual, abs=1e-6)  # Pinocchio agrees with MuJoCo
+        worst = max(worst, error)
+    assert worst < 1e-3
+
+
+@pytest.mark.parametrize("name", ["sdh", "panda_hand"])
+def test_mimic_follower_keeps_its_leader_through_the_ik(name: str) -> None:
+    hand = retarget.load_hand(name)
+    ik = FingertipIK(hand, max_iterations=50, tolerance=1e-5)
+    pose = np.random.default_rng(2).uniform(hand.lower, hand.upper, size=hand.n)
+    _, residual = ik.solve(kinematics(hand).tip_positions(pose))
+    qpos = ik.configuration.data.qpos
+    twin = ik.twin
+    leader = qpos[twin.actuated_qpos[twin.mimic_leader]]
+    np.testing.assert_allclose(
+        qpos[twin.mimic_qpos], leader * twin.mimic_gain + twin.mimic_offset, atol=1e-6
+    )
+    assert residual < 1e-3
+
+
+def test_unreachable_targets_give_the_closest_pose_without_error() -> None:
+    hand = retarget.load_hand("sdh8")
+    ik = FingertipIK(hand)
+    # one metre straight above each finger base: the closest pose is every finger straight up,
+    # 246 mm tall (urdf/README.md), so 754 mm short
+    targets = np.array([[0.0, 0.0381, 1.0], [0.033, -0.01905, 1.0], [-0.033, -0.01905, 1.0]])
+    q, residual = ik.solve_many(np.repeat(targets[None], 5, axis=0))
+    assert np.all(np.isfinite(q)) and np.all(np.isfinite(residual))
+    assert np.all(q >= hand.lower - 1e-6) and np.all(q <= hand.upper + 1e-6)
+    assert residual[-1] == pytest.approx(1.0 - 0.246, abs=1e-3)
+    tips = kinematics(hand).tip_positions(np.clip(q[-1], hand.lower, hand.upper))
+    np.testing.assert_allclose(tips[:, 2], 0.246, atol=1e-3)
+
+
+def test_far_targets_in_every_direction_never_raise_or_give_nan() -> None:
+    m = retarget.mapping("human", "allegro", method="fingertip")
+    rng = np.random.default_rng(5)
+    tips = rng.normal(scale=0.5, size=(20, len(m.fingers), 3))
+    result = m.map_tips(tips)
+    assert np.all(np.isfinite(result.q)) and np.all(np.isfinite(result.residual))
+    assert np.all(result.q >= m.slave.lower) and np.all(result.q <= m.slave.upper)
+    assert result.residual.shape == (20,) and np.all(result.residual > 0)
+
+
+def test_joint_input_through_the_human_model() -> None:
+    m = retarget.mapping("human", "sdh8", method="fingertip")
+    assert (m.fingers, m.tips) == (("thumb", "index", "ring"), ("thumb", "f1", "f2"))
+    assert m.scale == 1.5
+    one = m.map(m.master.origin)
+    assert one.q.shape == (8,) and one.residual is not None and one.residual.shape == (1,)
+    tips = m.human_tips(m.master.origin)
+    np.testing.assert_allclose(m.targets(tips), 1.5 * tips)
+    m.reset()
+    again = m.map(np.tile(m.master.origin, (3, 1)))
+    assert again.q.shape == (3, 8)
+    np.testing.assert_allclose(again.q[0], one.q, atol=1e-9)  # reset: same start, same result
+    assert again.residual is not None and again.residual[-1] <= again.residual[0] + 1e-9
+
+
+def test_scale_and_rotation_options() -> None:
+    m = retarget.mapping(
+        "human", "allegro", method="fingertip", scale=1.0, rotation_rpy=(0, 0, np.pi)
+    )
+    tips = m.human_tips(m.master.origin)
+    expected = tips * np.array([-1.0, -1.0, 1.0])
+    np.testing.assert_allclose(m.targets(tips), expected, atol=1e-12)
+    with pytest.raises(MappingError, match=r"fingertip scale must be a finite number > 0, got -1"):
+        retarget.mapping("human", "allegro", method="fingertip", scale=-1.0)
+
+
+def test_a_left_master_is_mirrored_onto_a_right_slave() -> None:
+    right = retarget.mapping("human", "allegro", method="fingertip")
+    left = retarget.mapping("human_left", "allegro", method="fingertip")
+    q = np.random.default_rng(4).uniform(right.master.lower, right.master.upper, size=(3, 23))
+    np.testing.assert_allclose(
+        left.targets(left.human_tips(q)), right.targets(right.human_tips(q)), atol=1e-9
+    )
+
+
+def test_mapping_errors_name_the_problem() -> None:
+    with pytest.raises(MappingError, match=r"hand 'ur5' has no fingertip frames"):
+        retarget.mapping("human", "ur5", method="fingertip")
+    with pytest.raises(
+        MappingError, match=r"the master has no fingertip 'index'.*master fingertips: thumb, f1, f2"
+    ):
+        retarget.mapping("sdh8", "allegro", method="fingertip")
+    with pytest.raises(
+        MappingError, match=r"'little' is not a human finger; fingers: thumb, index"
+    ):
+        retarget.mapping("human", "sdh8", method="fingertip", fingers={"little": "f1"})
+    with pytest.raises(MappingError, match=r"unexpected keyword argument 'iterations'"):
+        retarget.mapping("human", "sdh8", method="fingertip", iterations=3)
+
+
+def test_bad_fingertip_input_is_an_input_error() -> None:
+    m = retarget.mapping("human", "sdh8", method="fingertip")
+    assert isinstance(m, FingertipMapping)
+    with pytest.raises(
+        InputError, match=r"expected \(3, 3\) or \(T, 3, 3\) for thumb, index, ring"
+    ):
+        m.map_tips(np.zeros((2, 4, 3)))
+    with pytest.raises(InputError, match=r"non-finite"):
+        m.map_tips(np.full((3, 3), np.nan))
+    with pytest.raises(InputError, match=r"expected 23 values per frame"):
+        m.map(np.zeros(8))
+
+
+# ------------------------------------------------------------------ CLI, all three methods
+@pytest.fixture
+def human_csv(tmp_path: Path) -> Path:
+    demo = read_recording(data_dir() / "demo_human.csv")
+    path = tmp_path / "human.csv"
+    write_recording(
+        path,
+        Recording(
+            q=demo.q[:40],
+            joint_names=demo.joint_names,
+            time=demo.time[:40] if demo.time is not None else None,
+        ),
+    )
+    return path
+
+
+@pytest.mark.parametrize("method", ["subspace", "joint", "fingertip"])
+@pytest.mark.parametrize("slave", ["sdh8", "allegro"])
+def test_cli_maps_a_recording_with_every_method(
+    tmp_path: Path, human_csv: Path, method: str, slave: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / f"{slave}_{method}.npz"
+    args = ["map", "--from", "human", "--to", slave, "--method", method]
+    assert main([*args, "--input", str(human_csv), "--output", str(out)]) == 0
+    mapped = read_recording(out)
+    hand = retarget.load_hand(slave)
+    assert mapped.joint_names == hand.joint_names and len(mapped) == 40
+    assert np.all(np.isfinite(mapped.q))
+    assert np.all(mapped.q >= hand.lower) and np.all(mapped.q <= hand.upper)
+    assert mapped.time is not None
+    text = capsys.readouterr().out
+    assert f"({method})" in text and "us/frame" in text
+    assert ("residual" in text) == (method == "fingertip")
+
+
+def test_cli_option_errors_exit_2_without_output(
+    tmp_path: Path, human_csv: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "out.csv"
+    base = [
+        "map",
+        "--from",
+        "human",
+        "--to",
+        "sdh8",
+        "--input",
+        str(human_csv),
+        "--output",
+        str(out),
+    ]
+    assert main([*base, "--method", "joint", "--scale", "2"]) == 2
+    assert "--scale applies to --method fingertip only" in capsys.readouterr().err
+    assert main([*base, "--method", "fingertip", "--table", "x.toml"]) == 2
+    assert "--table applies to --method joint only" in capsys.readouterr().err
+    assert main([*base, "--method", "joint", "--table", str(tmp_path / "none.toml")]) == 2
+    assert "none.toml: file not found" in capsys.readouterr().err
+    assert main([*base, "--method", "fingertip", "--scale", "0"]) == 2
+    assert "fingertip scale must be a finite number > 0" in capsys.readouterr().err
+    assert not out.exists()
