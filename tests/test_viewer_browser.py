@@ -1,0 +1,253 @@
+"""The viewer in a real browser: Debian's chromium, headless with software WebGL, via Playwright.
+
+Each test loads a view (a live meshcat server, the `retarget view` command, or a file written
+by `retarget render`), takes screenshots and checks that both hands are drawn (master-coloured
+pixels in the left half, slave-coloured pixels in the right half) and that the picture changes
+between two frames of the recording. Screenshots go to a temporary folder whose path the
+failure message names. Without chromium these tests skip, unless RETARGET_REQUIRE_BROWSER is
+set (CI), where they fail.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+import retarget
+from retarget.recording import read_recording
+from retarget.resources import data_dir
+from retarget.viewer import PairViewer
+from retarget.viewer.pair_viewer import MASTER_COLOR, SLAVE_COLOR
+
+pytestmark = pytest.mark.browser
+
+CHROMIUM_ARGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--enable-unsafe-swiftshader",
+    "--use-angle=swiftshader",
+    "--disable-background-networking",
+    "--no-first-run",
+    "--disable-component-update",
+    "--disable-sync",
+]
+WIDTH, HEIGHT = 800, 600
+TOP = 60  # the legend and meshcat's controls button
+MIN_HAND_PIXELS = 1500
+MIN_CHANGED_PIXELS = 400
+DEMO = data_dir() / "demo_human.csv"
+FRAME_OPEN = 10  # t = 0.2 s: the flat hand (curl_min)
+FRAME_GRASP = 375  # t = 7.5 s: the power grasp
+
+
+def _chromium() -> str | None:
+    for candidate in (
+        "/usr/bin/chromium",
+        shutil.which("chromium"),
+        shutil.which("chromium-browser"),
+    ):
+        if candidate and Path(candidate).is_file():
+            return candidate
+    return None
+
+
+@pytest.fixture(scope="module")
+def browser() -> Iterator[Any]:
+    path = _chromium()
+    if path is None:
+        message = "Debian's chromium is not installed (apt-get install chromium)"
+        if os.environ.get("RETARGET_REQUIRE_BROWSER"):
+            pytest.fail(message + "; RETARGET_REQUIRE_BROWSER is set, so this is an error")
+        pytest.skip(message + "; deselect these tests with -m 'not browser'")
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as playwright:
+        instance = playwright.chromium.launch(executable_path=path, args=CHROMIUM_ARGS)
+        yield instance
+        instance.close()
+
+
+@pytest.fixture
+def page(browser: Any) -> Iterator[Any]:
+    context = browser.new_context(viewport={"width": WIDTH, "height": HEIGHT})
+    tab = context.new_page()
+    yield tab
+    context.close()
+
+
+@pytest.fixture
+def screens(tmp_path_factory: pytest.TempPathFactory, request: pytest.FixtureRequest) -> Path:
+    folder = tmp_path_factory.mktemp(f"screens_{request.node.name}"[:60])
+    print(f"screenshots: {folder}")
+    return folder
+
+
+def _rgb(color: str) -> np.ndarray:
+    value = int(color.lstrip("#"), 16)
+    return np.array([(value >> 16) & 255, (value >> 8) & 255, value & 255], dtype=float)
+
+
+def _image(path: Path) -> np.ndarray:
+    from PIL import Image
+
+    with Image.open(path) as img:
+        return np.asarray(img.convert("RGB"), dtype=float)
+
+
+def _hue_mask(img: np.ndarray, color: str) -> np.ndarray:
+    """Pixels whose colour is the hand colour's, shaded (direction in RGB within ~15 deg)."""
+    ref = _rgb(color)
+    ref = ref - ref.mean()
+    centered = img - img.mean(axis=2, keepdims=True)
+    norm = np.linalg.norm(centered, axis=2) * np.linalg.norm(ref)
+    cos = (centered @ ref) / np.maximum(norm, 1e-9)
+    return (cos > 0.96) & (np.linalg.norm(centered, axis=2) > 25)
+
+
+def _check_both_hands(path: Path) -> str | None:
+    """None when the master colour fills part of the left half and the slave colour part of the
+    right half; else what is missing."""
+    img = _image(path)[TOP:]
+    half = img.shape[1] // 2
+    master = int(_hue_mask(img[:, :half], MASTER_COLOR).sum())
+    slave = int(_hue_mask(img[:, half:], SLAVE_COLOR).sum())
+    if master >= MIN_HAND_PIXELS and slave >= MIN_HAND_PIXELS:
+        return None
+    return f"{path}: master pixels in the left half {master}, slave in the right half {slave}"
+
+
+def _changed(a: Path, b: Path) -> tuple[int, int]:
+    """Changed pixels in the left and the right half between two screenshots."""
+    diff = np.abs(_image(a) - _image(b)).max(axis=2)[TOP:] > 40
+    half = diff.shape[1] // 2
+    return int(diff[:, :half].sum()), int(diff[:, half:].sum())
+
+
+def _shoot_until_drawn(page: Any, path: Path, timeout: float = 40.0) -> None:
+    deadline = time.monotonic() + timeout
+    problem: str | None = "no screenshot"
+    while time.monotonic() < deadline:
+        page.screenshot(path=str(path))
+        problem = _check_both_hands(path)
+        if problem is None:
+            return
+        page.wait_for_timeout(500)
+    pytest.fail(f"both hands were not drawn within {timeout:.0f} s: {problem}")
+
+
+def _assert_moved(a: Path, b: Path, folder: Path) -> None:
+    left, right = _changed(a, b)
+    assert left >= MIN_CHANGED_PIXELS and right >= MIN_CHANGED_PIXELS, (
+        f"the picture did not change enough between {a.name} and {b.name} "
+        f"(left {left}, right {right} pixels); screenshots in {folder}"
+    )
+
+
+@pytest.fixture(scope="module")
+def demo_pair() -> tuple[Any, np.ndarray, np.ndarray]:
+    m = retarget.mapping("human", "sdh8")
+    q = read_recording(DEMO).for_hand(m.master)
+    return m, q, m(q)
+
+
+def test_live_view_draws_both_hands_and_moves(
+    page: Any, screens: Path, demo_pair: tuple[Any, np.ndarray, np.ndarray]
+) -> None:
+    m, q_master, q_slave = demo_pair
+    with PairViewer.serve(m.master, m.slave, method="subspace") as viewer:
+        assert viewer.url is not None
+        viewer.update(q_master[FRAME_OPEN], q_slave[FRAME_OPEN])
+        page.goto(viewer.url)
+        first = screens / "live_open.png"
+        _shoot_until_drawn(page, first)
+        viewer.update(q_master[FRAME_GRASP], q_slave[FRAME_GRASP])
+        page.wait_for_timeout(1500)
+        second = screens / "live_grasp.png"
+        page.screenshot(path=str(second))
+        assert _check_both_hands(second) is None, _check_both_hands(second)
+        _assert_moved(first, second, screens)
+
+
+def test_rendered_html_draws_both_hands_and_animates(
+    page: Any, screens: Path, tmp_path: Path
+) -> None:
+    from retarget.cli.main import main
+
+    out = tmp_path / "pair.html"
+    assert main(["render", "--from", "human", "--to", "sdh8", "--output", str(out)]) == 0
+    page.goto(out.as_uri())
+    page.wait_for_function(
+        "typeof viewer !== 'undefined' && viewer.animator.actions.length > 0", timeout=30000
+    )
+    page.evaluate("viewer.animator.pause()")
+    shots = []
+    for name, seconds in (("open", FRAME_OPEN / 50), ("grasp", FRAME_GRASP / 50)):
+        page.evaluate(f"viewer.animator.seek({seconds})")
+        path = screens / f"html_{name}.png"
+        if not shots:
+            _shoot_until_drawn(page, path)
+        else:
+            page.wait_for_timeout(1000)
+            page.screenshot(path=str(path))
+            assert _check_both_hands(path) is None, _check_both_hands(path)
+        shots.append(path)
+    _assert_moved(shots[0], shots[1], screens)
+    # with the animation running (not paused), it plays by itself
+    page.evaluate("viewer.animator.play()")
+    assert page.evaluate("viewer.animator.playing") is True
+
+
+def test_view_command_serves_a_moving_scene(page: Any, screens: Path) -> None:
+    command = [
+        sys.executable, "-c", "import sys; from retarget.cli.main import main; sys.exit(main())",
+        "view", "--from", "human", "--to", "allegro", "--duration", "60",
+    ]  # fmt: skip
+    proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout is not None
+        url = None
+        deadline = time.monotonic() + 60
+        while url is None and time.monotonic() < deadline:
+            line = proc.stdout.readline()
+            if not line:
+                break
+            found = re.search(r"viewer: (http://127\.0\.0\.1:\d+/static/)", line)
+            url = found.group(1) if found else None
+        assert url is not None, (
+            f"no viewer URL printed; stderr: {proc.stderr.read() if proc.stderr else ''}"
+        )
+        page.goto(url)
+        first = screens / "view_a.png"
+        _shoot_until_drawn(page, first)
+        page.wait_for_timeout(1500)
+        second = screens / "view_b.png"
+        page.screenshot(path=str(second))
+        assert _check_both_hands(second) is None, _check_both_hands(second)
+        _assert_moved(first, second, screens)
+    finally:
+        proc.terminate()
+        proc.wait(timeout=20)
+        for stream in (proc.stdout, proc.stderr):
+            if stream is not None:
+                stream.close()
+
+
+def test_colour_masks_tell_master_from_slave() -> None:
+    img = np.zeros((2, 2, 3))
+    img[0, 0] = _rgb(MASTER_COLOR) * 0.7
+    img[0, 1] = _rgb(SLAVE_COLOR)
+    img[1, 0] = (245, 245, 242)
+    img[1, 1] = (40, 40, 40)
+    assert _hue_mask(img, MASTER_COLOR).tolist() == [[True, False], [False, False]]
+    assert _hue_mask(img, SLAVE_COLOR).tolist() == [[False, True], [False, False]]
