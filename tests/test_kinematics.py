@@ -117,3 +117,36 @@ def test_wrong_shape_is_an_input_error() -> None:
     kin = kinematics(retarget.load_hand("sdh8"))
     with pytest.raises(InputError, match=r"expected 8 values per frame"):
         kin.root_placements(np.zeros(7))
+
+
+WITH_TIPS = [n for n in HANDS if retarget.load_hand(n).fingertip_frames]
+FINGERED = ["human", "human_left", "allegro", "allegro_left", "dex3", "dex3_left"]
+
+
+@pytest.mark.parametrize("name", WITH_TIPS)
+def test_palm_frame_follows_the_hand_frame_convention(name: str) -> None:
+    """Origin at the wrist / palm base, fingers along +z, the thumb on +y of a right hand and
+    on -y of a left hand (what fingertip mapping relies on to need no per-hand rotation)."""
+    hand = retarget.load_hand(name)
+    kin = kinematics(hand)
+    tips = kin.tip_positions(hand.origin)
+    assert np.all(tips[:, 2] > 0.05)
+    if "thumb" in kin.tip_keys and hand.side != "none":
+        thumb = tips[kin.tip_index("thumb"), 1]
+        others = np.delete(tips[:, 1], kin.tip_index("thumb"))
+        # the thumb sits on the +y side of the other fingers (Dex3: its index shares that side)
+        if hand.side == "right":
+            assert thumb > others.mean() + 0.01
+        else:
+            assert thumb < others.mean() - 0.01
+
+
+@pytest.mark.parametrize("name", FINGERED)
+def test_fingers_curl_toward_plus_x_out_of_the_palm(name: str) -> None:
+    hand = retarget.load_hand(name)
+    kin = kinematics(hand)
+    closed, _ = hand.clamp(hand.subspace.from_subspace(np.array([0.0, -0.3, 0.3])))
+    keys = [k for k in kin.tip_keys if k != "thumb"]
+    motion = kin.tip_positions(closed, keys) - kin.tip_positions(hand.origin, keys)
+    assert np.all(motion[:, 0] > 0.01)  # toward the palm side, +x
+    assert np.all(np.abs(motion[:, 1]) < motion[:, 0])

@@ -97,8 +97,8 @@ class FingertipIK:
         damping: float = 1e-6,
         lm_damping: float = 1.0,
         solver: str = "daqp",
-        stall_ratio: float = 0.98,
-        stall_steps: int = 2,
+        stall_ratio: float = 0.99,
+        stall_steps: int = 1,
         restarts: int = 0,
         restart_threshold: float = 1e-3,
     ) -> None:
