@@ -66,7 +66,7 @@ def rotation_z(angle: float) -> FloatArray:
 class _TextTexture:
     """meshcat's ``_text`` texture (text drawn on a 256 x 256 canvas by the viewer)."""
 
-    def __init__(self, text: str, font_size: int = 48, font_face: str = "sans-serif") -> None:
+    def __init__(self, text: str, font_size: int = 36, font_face: str = "sans-serif") -> None:
         self.uuid = str(uuid.uuid1())
         self.text = text
         self.font_size = font_size
@@ -276,6 +276,28 @@ class PairViewer:
         data = {"type": "set_transform", "path": path, "matrix": matrix.T.ravel().tolist()}
         send_lowered("set_transform", path, umsgpack.packb(data))
 
+    def _send_transforms(self, items: list[tuple[str, FloatArray]]) -> None:
+        """Send several transforms: pipelined where the window can (``send_many``)."""
+        send_many = getattr(self.window, "send_many", None)
+        if send_many is None or getattr(self.window, "send_lowered", None) is None:
+            for path, matrix in items:
+                self._set_transform(path, matrix)
+            return
+        import umsgpack
+
+        send_many(
+            [
+                (
+                    "set_transform",
+                    path,
+                    umsgpack.packb(
+                        {"type": "set_transform", "path": path, "matrix": m.T.ravel().tolist()}
+                    ),
+                )
+                for path, m in items
+            ]
+        )
+
     def _set_object(self, path: str, geometry: Any, material: Any) -> None:
         from meshcat.commands import SetObject
         from meshcat.path import Path
@@ -452,14 +474,16 @@ class PairViewer:
         if last is not None and last.shape == key.shape and np.array_equal(last, key):
             self.stats.add(time.perf_counter() - start, 0)
             return 0
-        sent = 0
+        changed = []
         for path, matrix in self.frame_transforms(q_master, q_slave, q_arm, t_master).items():
             previous = self._sent.get(path)
             if previous is not None and np.max(np.abs(previous - matrix)) <= self.tolerance:
                 continue
-            self._set_transform(path, matrix)
+            changed.append((path, matrix))
+        self._send_transforms(changed)
+        for path, matrix in changed:
             self._sent[path] = matrix
-            sent += 1
+        sent = len(changed)
         self._last_inputs["frame"] = key
         self.stats.add(time.perf_counter() - start, sent)
         return sent
@@ -552,3 +576,23 @@ def loop_schedule(stamps: FloatArray, loops: int | None) -> Iterator[tuple[int, 
         for k, stamp in enumerate(stamps):
             yield k, repetition * period + float(stamp)
         repetition += 1
+
+
+def time_updates(
+    viewer: PairViewer,
+    q_master: ArrayLike,
+    q_slave: ArrayLike,
+    q_arm: ArrayLike | None = None,
+) -> tuple[FloatArray, NDArray[np.int64]]:
+    """Call :meth:`PairViewer.update` once per frame of (T, n) arrays, as fast as possible;
+    returns each call's duration (T,) [s] and the transforms it sent (T,). For benchmarks."""
+    qm = np.atleast_2d(np.asarray(q_master, dtype=float))
+    qs = np.atleast_2d(np.asarray(q_slave, dtype=float))
+    qa = None if q_arm is None else np.atleast_2d(np.asarray(q_arm, dtype=float))
+    seconds = np.empty(len(qm))
+    sent = np.empty(len(qm), dtype=np.int64)
+    for k in range(len(qm)):
+        start = time.perf_counter()
+        sent[k] = viewer.update(qm[k], qs[k], None if qa is None else qa[k])
+        seconds[k] = time.perf_counter() - start
+    return seconds, sent

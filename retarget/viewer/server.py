@@ -41,11 +41,13 @@ def check_port(port: int | None) -> int | None:
 
 
 class ZmqWindow:
-    """The client side of a meshcat server: sends meshcat commands over ZeroMQ (REQ/REP).
+    """The client side of a meshcat server: sends meshcat commands over ZeroMQ.
 
     Plays the role of :class:`meshcat.visualizer.ViewerWindow` (``meshcat.Visualizer(window=...)``
     accepts it) without printing, and with a reply timeout so a dead server raises
-    :class:`ViewerError` instead of blocking forever.
+    :class:`ViewerError` instead of blocking forever. It talks to the server's REP socket
+    through a DEALER socket, so :meth:`send_many` can pipeline a frame's transforms (send all,
+    then collect the replies) instead of waiting a round trip for each.
     """
 
     def __init__(self, zmq_url: str, web_url: str) -> None:
@@ -54,23 +56,26 @@ class ZmqWindow:
         self.zmq_url = zmq_url
         self.web_url = web_url
         self._context: Any = zmq.Context.instance()
-        self._socket = self._context.socket(zmq.REQ)
+        self._socket = self._context.socket(zmq.DEALER)
         self._socket.setsockopt(zmq.RCVTIMEO, REPLY_TIMEOUT_MS)
         self._socket.setsockopt(zmq.LINGER, 0)
         self._socket.connect(zmq_url)
 
-    def _request(self, frames: list[bytes]) -> bytes:
+    def _receive(self) -> bytes:
         import zmq
 
         try:
-            self._socket.send_multipart(frames)
-            reply: bytes = self._socket.recv()
+            reply: list[bytes] = self._socket.recv_multipart()
         except zmq.error.Again:
             raise ViewerError(
                 f"the meshcat server at {self.zmq_url} did not answer within "
                 f"{REPLY_TIMEOUT_MS / 1000:.0f} s; it has stopped or is overloaded"
             ) from None
-        return reply
+        return reply[-1]
+
+    def _request(self, frames: list[bytes]) -> bytes:
+        self._socket.send_multipart([b"", *frames])
+        return self._receive()
 
     def send(self, command: Any) -> None:
         """Send one meshcat command (``SetObject``, ``SetTransform``, ...)."""
@@ -80,16 +85,20 @@ class ZmqWindow:
         self.send_lowered(data["type"], data["path"], umsgpack.packb(data))
 
     def send_lowered(self, kind: str, path: str, packed: bytes) -> None:
-        """Send a command already packed with msgpack (the fast path for transforms)."""
+        """Send a command already packed with msgpack and wait for the server's reply."""
         self._request([kind.encode(), path.encode(), packed])
+
+    def send_many(self, commands: list[tuple[str, str, bytes]]) -> None:
+        """Send packed commands ``(kind, path, packed)`` back to back, then collect every
+        reply: one round trip's latency for the whole batch."""
+        for kind, path, packed in commands:
+            self._socket.send_multipart([b"", kind.encode(), path.encode(), packed])
+        for _ in commands:
+            self._receive()
 
     def get_scene(self) -> str:
         """The server's scene as a static HTML page (meshcat's ``static_html``)."""
         return self._request([b"get_scene"]).decode("utf-8")
-
-    def wait(self) -> str:
-        """Block until a browser has connected."""
-        return self._request([b"wait"]).decode("utf-8")
 
     def close(self) -> None:
         """Close the socket."""
