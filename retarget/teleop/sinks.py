@@ -12,6 +12,7 @@
 
 from __future__ import annotations
 
+import threading
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -139,6 +140,14 @@ class ZmqPublisher(Sink):
             ) from None
         self.sent = 0
 
+    @property
+    def endpoint(self) -> str:
+        """The bound address (with the port filled in when ``address`` used ``*``)."""
+        import zmq
+
+        value: bytes = self._socket.getsockopt(zmq.LAST_ENDPOINT)
+        return value.decode()
+
     def send(self, command: Command) -> None:
         import zmq
 
@@ -162,9 +171,14 @@ class ZmqPublisher(Sink):
 
 class ViewerSink(Sink):
     """Show master and slave in a :class:`retarget.viewer.PairViewer` (or anything with
-    ``update(q_master, q_slave, q_arm=None, t_master=None)``) at most ``rate`` [Hz]."""
+    ``update(q_master, q_slave, q_arm=None, t_master=None)``) at most ``rate`` [Hz].
 
-    def __init__(self, viewer: Any, rate: float = 30.0, close_viewer: bool = True) -> None:
+    Drawing runs in a thread of its own (``threaded``, the default), which shows the newest
+    command each time it is ready, so a slow browser connection never delays the loop."""
+
+    def __init__(
+        self, viewer: Any, rate: float = 30.0, close_viewer: bool = True, threaded: bool = True
+    ) -> None:
         if not rate > 0:
             raise TeleopError(f"viewer rate must be > 0 Hz, got {rate}")
         self.viewer = viewer
@@ -172,16 +186,55 @@ class ViewerSink(Sink):
         self.close_viewer = close_viewer
         self._next = -1.0
         self.updates = 0
+        self._latest: Command | None = None
+        self._error: BaseException | None = None
+        self._wake = threading.Event()
+        self._done = threading.Event()
+        self._thread: threading.Thread | None = None
+        if threaded:
+            self._thread = threading.Thread(target=self._draw, name="retarget-viewer", daemon=True)
+            self._thread.start()
 
-    def send(self, command: Command) -> None:
-        if command.t < self._next or command.q_master is None:
-            return
-        self._next = command.t + self.period
+    def _show(self, command: Command) -> None:
         self.viewer.update(command.q_master, command.q, command.q_arm, command.t_master)
         self.updates += 1
 
+    def _draw(self) -> None:
+        while not self._done.is_set():
+            self._wake.wait(timeout=0.1)
+            self._wake.clear()
+            command, self._latest = self._latest, None
+            if command is None:
+                continue
+            try:
+                self._show(command)
+            except Exception as exc:  # reported by the loop thread on the next send / close
+                self._error = exc
+                return
+
+    def _check(self) -> None:
+        if self._error is not None:
+            error, self._error = self._error, None
+            raise TeleopError(f"viewer update failed: {error}") from error
+
+    def send(self, command: Command) -> None:
+        self._check()
+        if command.t < self._next or command.q_master is None:
+            return
+        self._next = command.t + self.period
+        if self._thread is None:
+            self._show(command)
+        else:
+            self._latest = command
+            self._wake.set()
+
     def close(self, stats: dict[str, Any] | None = None) -> None:
+        if self._thread is not None:
+            self._done.set()
+            self._wake.set()
+            self._thread.join(timeout=5)
         if self.close_viewer:
             close = getattr(self.viewer, "close", None)
             if callable(close):
                 close()
+        self._check()
