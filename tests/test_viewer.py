@@ -440,3 +440,61 @@ def test_prepare_uses_the_demo_by_default() -> None:
     assert len(frames) == len(read_recording(DEMO))
     assert frames.q_slave.shape == (len(frames), 1) and frames.arm is None
     assert frames.time[0] == 0.0 and frames.time[-1] > 10
+
+
+class _FakeClock:
+    """time.monotonic / time.sleep stand-ins: sleeping advances the clock, and so does each
+    viewer update (by ``update_s``)."""
+
+    def __init__(self, update_s: float) -> None:
+        self.now = 100.0
+        self.update_s = update_s
+
+    def monotonic(self) -> float:
+        return self.now
+
+    def sleep(self, seconds: float) -> None:
+        self.now += seconds
+
+
+def test_play_drops_late_frames_to_keep_the_timing(
+    pair: tuple,  # type: ignore[type-arg]
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    import retarget.viewer.pair_viewer as pv
+
+    master, slave = pair
+    viewer = PairViewer(master, slave)
+    clock = _FakeClock(update_s=0.025)
+    original = PairViewer.update
+
+    def slow_update(self: PairViewer, *args: object, **kwargs: object) -> int:
+        clock.now += clock.update_s
+        return original(self, *args, **kwargs)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(pv.time, "monotonic", clock.monotonic)
+    monkeypatch.setattr(pv.time, "sleep", clock.sleep)
+    monkeypatch.setattr(PairViewer, "update", slow_update)
+    q_master = np.tile(master.origin, (10, 1))
+    q_slave = np.tile(slave.origin, (10, 1))
+    times = np.arange(10) * 0.01  # 100 Hz, but each update takes 25 ms
+    shown = viewer.play(q_master, q_slave, times, loops=1)
+    assert 3 <= shown <= 5  # every second or third frame, the recording's 0.1 s kept
+    assert clock.now - 100.0 == pytest.approx(0.09 + 0.025, abs=0.03)
+    clock.update_s = 0.0
+    assert viewer.play(q_master, q_slave, times, loops=2) == 20  # fast: every frame, twice
+    assert viewer.play(q_master, q_slave, times, loops=None, duration=0.155) == 16
+
+
+def test_view_cli_ctrl_c_stops_cleanly(
+    short_input: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    def interrupted(self: PairViewer, *args: object, **kwargs: object) -> int:
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(PairViewer, "play", interrupted)
+    code, out, err = run(
+        capsys, "view", "--from", "human", "--to", "sdh8", "--input", str(short_input)
+    )
+    assert code == 0, err
+    assert "Ctrl-C to stop" in out and "stopped" in out and "showed 0 frames" in out

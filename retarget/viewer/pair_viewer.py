@@ -500,21 +500,31 @@ class PairViewer:
         rate_hz: float = 50.0,
     ) -> int:
         """Play frames (T, n) at their own timing ``times`` [s] (default ``rate_hz``), looping
-        ``loops`` times (None: until ``duration`` [s] or Ctrl-C). Returns frames shown."""
+        ``loops`` times (None: until ``duration`` [s] or Ctrl-C). A frame whose successor is
+        already due is skipped, so a slow update never stretches the recording's timing.
+        Returns the number of frames shown."""
         qm = np.atleast_2d(np.asarray(q_master, dtype=float))
         qs = np.atleast_2d(np.asarray(q_slave, dtype=float))
         qa = None if q_arm is None else np.atleast_2d(np.asarray(q_arm, dtype=float))
         stamps = playback_times(len(qm), times, rate_hz)
+        schedule = loop_schedule(stamps, loops)
         shown = 0
         start = time.monotonic()
-        for k, offset in loop_schedule(stamps, loops):
-            now = time.monotonic() - start
+        current = next(schedule, None)
+        while current is not None:
+            k, offset = current
             if duration is not None and offset >= duration:
                 break
+            upcoming = next(schedule, None)
+            now = time.monotonic() - start
+            if upcoming is not None and upcoming[1] <= now:
+                current = upcoming  # late: drop this frame to keep the timing
+                continue
             if offset > now:
                 time.sleep(offset - now)
             self.update(qm[k], qs[k], None if qa is None else qa[k])
             shown += 1
+            current = upcoming
         return shown
 
     # ------------------------------------------------------------------ teardown
