@@ -30,11 +30,12 @@ def test_ik_round_trip_reaches_fk_targets_within_a_millimetre(name: str) -> None
     origin -> every fingertip of every frame within 1 mm (the max, not the mean)."""
     hand = retarget.load_hand(name)
     kin = kinematics(hand)
-    # Joint limits give IK local minima (e.g. the human thumb pushed into thumb_rotate's limit
-    # from the origin): a frame still > 1 mm off is retried from a few other starts.
-    ik = FingertipIK(hand, max_iterations=100, tolerance=1e-5, restarts=5)
+    # Joint limits give IK local minima (from the origin, the human thumb ends in
+    # thumb_rotate's limit for ~6% of uniform random poses, an SDH finger bends forward for a
+    # backward-bent target for ~25%): a frame still > 0.1 mm off is retried from other starts.
+    ik = FingertipIK(hand, max_iterations=100, tolerance=1e-5, restarts=5, restart_threshold=1e-4)
     rng = np.random.default_rng(11)
-    poses = rng.uniform(hand.lower, hand.upper, size=(12, hand.n))
+    poses = rng.uniform(hand.lower, hand.upper, size=(16, hand.n))
     targets = kin.tip_positions(poses)
     worst = 0.0
     for pose_targets in targets:

@@ -113,7 +113,9 @@ class FingertipIK:
                 f"hand {hand.name!r} has no fingertip frames to solve for; name them in its "
                 "descriptor's [frames.fingertips]"
             )
-        frames = [hand.fingertip_frames[k] for k in self.keys if kin.tip_index(k) >= 0]
+        for key in self.keys:
+            kin.tip_index(key)  # InputError naming the hand's fingertips for an unknown key
+        frames = [hand.fingertip_frames[k] for k in self.keys]
         self.twin = twin = mujoco_twin(hand)
         model = twin.model
         if max_iterations < 1:
@@ -256,7 +258,10 @@ class FingertipIK:
             configuration.integrate_inplace(velocity, 1.0)
             iterations += 1
             previous, error = error, float(self.tip_errors().max())
-            stalled = stalled + 1 if error > previous * self.stall_ratio else 0
+            # no progress either way (an overshooting step that raises the error is not a stall)
+            stalled = (
+                stalled + 1 if abs(previous - error) < (1 - self.stall_ratio) * previous else 0
+            )
             if stalled >= self.stall_steps or np.abs(velocity).max() < self.step_tolerance:
                 break
         return error, iterations
