@@ -270,3 +270,35 @@ def test_arm_follows_synthetic_wrist() -> None:
     assert stats.arm_steps == 30
     assert commands[-1].q_arm is not None
     assert np.abs(commands[-1].q_arm - start).max() > 1e-4
+
+
+def test_gamepad_source_reads_joystick_events(tmp_path) -> None:
+    import struct
+
+    human = retarget.load_hand("human")
+    device = tmp_path / "js0"
+    event = struct.Struct("<IhBB")  # time [ms], value, type (1 button, 2 axis), number
+    device.write_bytes(
+        event.pack(0, 0, 0x82, 0)  # initial state of axis 0 (flag 0x80)
+        + event.pack(10, 32767, 2, 2)  # curl axis fully deflected
+        + event.pack(20, -32767, 2, 1)  # size axis (inverted: up = bigger)
+    )
+    from retarget.teleop.sources import GamepadSource
+
+    source = GamepadSource(human, str(device), speed=0.2)
+    source.open(0.0)
+    frame = source.poll(0.2)
+    assert frame is not None
+    np.testing.assert_allclose(source.t, [0.0, 0.04, 0.04])
+    np.testing.assert_allclose(human.subspace.to_subspace(frame.q), source.t, atol=1e-9)
+    with device.open("ab") as handle:
+        handle.write(event.pack(30, 1, 1, 0))  # button 0: back to the origin
+    source.poll(0.2)
+    np.testing.assert_allclose(source.t, 0)
+    with device.open("ab") as handle:
+        handle.write(event.pack(40, 1, 1, 1))  # button 1: stop
+    source.poll(0.3)
+    assert source.finished
+    source.close()
+    with pytest.raises(SourceError, match="is a joystick plugged in"):
+        GamepadSource(human, str(tmp_path / "missing")).open(0.0)
