@@ -57,11 +57,13 @@ def shared_data_dir() -> Path | None:
 
 
 def shared_file(name: str) -> Path | None:
-    """``name`` inside :func:`shared_data_dir`, or None if absent."""
+    """``name`` inside :func:`shared_data_dir`, else in the checkout's ``tests/data`` (where the
+    shippable MediaPipe keypoints are kept), or None if absent."""
     folder = shared_data_dir()
-    if folder is None or not (folder / name).is_file():
-        return None
-    return folder / name
+    if folder is not None and (folder / name).is_file():
+        return folder / name
+    bundled = Path(__file__).resolve().parents[2] / "tests" / "data" / name
+    return bundled if bundled.is_file() else None
 
 
 # --------------------------------------------------------------------------- demo recording

@@ -62,22 +62,36 @@ def blas_info() -> list[dict[str, Any]]:
     return [{k: info.get(k) for k in keep} for info in threadpool_info()]
 
 
+def default_blas_note() -> str:
+    """What the BLAS variables are in this process (when nobody changed them)."""
+    present = [f"{k}={os.environ[k]}" for k in BLAS_VARIABLES[:2] if k in os.environ]
+    if present:
+        return f"kept as set in the environment: {', '.join(present)}"
+    return "OPENBLAS_CORETYPE and OPENBLAS_L2_SIZE not set in the environment; nothing changed"
+
+
 def describe_machine(blas_note: str = "") -> dict[str, Any]:
-    """CPU model, cores, memory, OS, Python, package versions, BLAS kernel, date (UTC)."""
+    """CPU model, cores, memory, load average (other work on a shared machine slows every
+    figure), OS, Python, package versions, BLAS kernel and variables, date (UTC)."""
     try:
         pages = os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
         memory_gib: float | None = round(pages / 2**30, 1)
     except (ValueError, OSError, AttributeError):
         memory_gib = None
+    try:
+        load: list[float] | None = [round(x, 2) for x in os.getloadavg()]
+    except OSError:
+        load = None
     return {
         "date_utc": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
         "cpu": cpu_model(),
         "cores": os.cpu_count(),
         "memory_gib": memory_gib,
+        "load_average_1_5_15min": load,
         "os": platform.platform(),
         "python": sys.version.split()[0],
         "packages": {name: package_version(name) for name in PACKAGES},
         "blas": blas_info(),
         "blas_environment": {name: os.environ.get(name) for name in BLAS_VARIABLES},
-        "blas_note": blas_note,
+        "blas_note": blas_note or default_blas_note(),
     }

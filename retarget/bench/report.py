@@ -51,7 +51,8 @@ def machine_line(machine: dict[str, Any]) -> str:
         f"{b.get('internal_api')} {b.get('version')} kernel {b.get('architecture')}" for b in blas
     )
     return (
-        f"{machine.get('cpu')}, {machine.get('cores')} cores, {machine.get('memory_gib')} GiB; "
+        f"{machine.get('cpu')}, {machine.get('cores')} cores, {machine.get('memory_gib')} GiB, "
+        f"load average {machine.get('load_average_1_5_15min')}; "
         f"Python {machine.get('python')}; {versions}; BLAS: {kernel or 'unknown'}"
     )
 

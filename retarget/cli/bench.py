@@ -75,7 +75,9 @@ def blas_note(keep: bool) -> str:
     if present:
         reason = "--keep-blas-env" if keep else "the benchmark runs embedded, not restarted"
         return f"kept ({reason}): {', '.join(present)}"
-    return "OPENBLAS_CORETYPE and OPENBLAS_L2_SIZE not set in the environment; nothing changed"
+    from retarget.bench.machine import default_blas_note
+
+    return default_blas_note()
 
 
 def run(args: argparse.Namespace) -> int:
