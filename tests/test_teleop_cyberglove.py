@@ -29,10 +29,11 @@ DATA = Path(__file__).resolve().parent / "data"
 STREAM_16 = DATA / "cyberglove_stream_16bit.bin"
 STREAM_8 = DATA / "cyberglove_stream_8bit.bin"
 FRAMES = 40
-# the facts file's typical calibrated ranges [deg], in stream order
+# an operator's calibrated ranges [deg], in stream order: the facts file's typical ranges,
+# with the relative abduction sensors at what a hand really does between two fingers
 RANGES = [
     (-60, 60), (-30, 30), (0, 90), (0, 50), (0, 90), (0, 90), (0, 90), (0, 90), (0, 90),
-    (0, 90), (0, 50), (0, 90), (0, 90), (0, 90), (0, 50), (0, 90), (0, 90), (0, 90), (0, 50),
+    (0, 90), (0, 20), (0, 90), (0, 90), (0, 90), (0, 20), (0, 90), (0, 90), (0, 90), (0, 15),
     (0, 40), (-30, 40), (-30, 10),
 ]  # fmt: skip
 
@@ -247,3 +248,64 @@ def test_serial_source_bad_port() -> None:
     source = CyberGloveSource("/dev/does-not-exist", glove_calibration(), layout.mapper(human))
     with pytest.raises(retarget.RetargetError, match="serial port /dev/does-not-exist"):
         source.open(time.time())
+
+
+def test_teleop_cli_with_a_glove_on_a_socket_port(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """``retarget teleop --source serial:socket://...``: pyserial talks to a fake glove server
+    that answers each ``G`` request with the next recorded record."""
+    import socket
+    import threading
+
+    from retarget.cli.main import main
+    from retarget.recording import read_recording
+
+    records = FakeGlove(STREAM_16.read_bytes()).records
+    server = socket.create_server(("127.0.0.1", 0))
+    port = server.getsockname()[1]
+    served = []
+
+    def serve() -> None:
+        server.settimeout(10)
+        connection, _ = server.accept()
+        connection.settimeout(0.5)
+        with connection:
+            while records:
+                try:
+                    data = connection.recv(64)
+                except TimeoutError:
+                    continue
+                if not data:
+                    return
+                for _ in range(data.count(b"G")):
+                    if records:
+                        connection.sendall(records.pop(0))
+                        served.append(1)
+
+    thread = threading.Thread(target=serve, daemon=True)
+    thread.start()
+    calibration = tmp_path / "operator.json"
+    save_glove_calibration(glove_calibration(), calibration)
+    out = tmp_path / "input.csv"
+    code = main(
+        [
+            "teleop", "--to", "sdh8", "--source", f"serial:socket://127.0.0.1:{port}",
+            "--glove-calibration", str(calibration), "--duration", "1.5", "--rate", "200",
+            "--record-input", str(out), "--quiet",
+        ]
+    )  # fmt: skip
+    thread.join(timeout=5)
+    server.close()
+    assert code == 0, capsys.readouterr().err
+    assert len(served) == FRAMES
+    human = retarget.load_hand("human")
+    recording = read_recording(out)
+    stats = json.loads((tmp_path / "input.csv.stats.json").read_text())
+    assert stats["source"]["frames"] == FRAMES and stats["rejected_total"] == 0
+    # after the glove hung up: no frames, the watchdog took over, and the port was reopened
+    assert stats["states"]["hold"] > 0 and stats["source"]["serial_read_errors"] >= 1
+    # every frame the loop got (the guard clamps to the hand's limits) is in the recording
+    expected = load_layout("cyberglove22").mapper(human)(recorded_angles())
+    expected = np.clip(expected, human.lower, human.upper)
+    np.testing.assert_allclose(recording.for_hand(human), expected, atol=np.radians(0.01))

@@ -21,6 +21,7 @@ Sources, by the ``--source`` spec that builds them (:func:`open_source`):
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import select
@@ -352,6 +353,9 @@ class ZmqSource(Source):
         socket.setsockopt(zmq.LINGER, 0)
         socket.setsockopt(zmq.RCVHWM, 1000)
         socket.setsockopt(zmq.SUBSCRIBE, b"")
+        # a hard cap far above the counted limit: ZeroMQ drops such a message (and the
+        # connection) before it is ever held in memory; it is not counted
+        socket.setsockopt(zmq.MAXMSGSIZE, max(16 * self.max_bytes, 1 << 20))
         try:
             if self.bind:
                 socket.bind(self.address)
@@ -430,7 +434,10 @@ class CyberGloveSource(Source):
     raw values into degrees, ``mapper`` (the ``cyberglove22`` layout bound to the master)
     degrees into joint values. ``stream``: ask for continuous streaming (``S``) instead of
     one request (``G``) per record; a poll-mode request unanswered for ``timeout`` [s] is
-    sent again.
+    sent again. If the port fails while running (the glove unplugged, the connection lost),
+    the source counts a ``read_errors``, delivers no frames (the loop's watchdog holds, then
+    moves to the safe pose) and tries to reopen a port it opened itself every
+    ``reopen_after`` [s] (``reopens`` counts the successes).
     """
 
     name = "serial"
@@ -444,6 +451,7 @@ class CyberGloveSource(Source):
         stream: bool = False,
         baudrate: int = 115200,
         timeout: float = 0.1,
+        reopen_after: float = 1.0,
     ) -> None:
         super().__init__()
         from retarget.teleop.cyberglove import GloveParser
@@ -463,37 +471,78 @@ class CyberGloveSource(Source):
         self._serial: Any = None
         self._owned = False
         self._requested: float | None = None
+        self.reopen_after = reopen_after
+        self.read_errors = 0
+        self.reopens = 0
+        self.last_error = ""
+        self._failed_at: float | None = None
+
+    def _connect(self) -> None:
+        import serial
+
+        try:
+            self._serial = serial.serial_for_url(self.port, baudrate=self.baudrate, timeout=0)
+        except (serial.SerialException, ValueError) as exc:
+            raise SourceError(f"serial port {self.port}: {exc}") from None
 
     def open(self, now: float) -> None:
         from retarget.teleop.cyberglove import REQUEST, START_STREAM
 
         if isinstance(self.port, str):
-            import serial
-
-            try:
-                self._serial = serial.serial_for_url(self.port, baudrate=self.baudrate, timeout=0)
-            except (serial.SerialException, ValueError) as exc:
-                raise SourceError(f"serial port {self.port}: {exc}") from None
+            self._connect()
             self._owned = True
         else:
             self._serial = self.port
         self._serial.write(START_STREAM if self.stream_mode else REQUEST)
         self._requested = now
 
+    def _fail(self, exc: Exception, now: float) -> None:
+        self.read_errors += 1
+        self.last_error = str(exc)
+        self._failed_at = now
+        if self._owned and self._serial is not None:
+            with contextlib.suppress(Exception):  # the port is gone already
+                self._serial.close()
+            self._serial = None
+
+    def _reopen(self, now: float) -> bool:
+        if not self._owned or self._failed_at is None:
+            return self._serial is not None
+        if now - self._failed_at < self.reopen_after:
+            return False
+        try:
+            self.open(now)
+        except (SourceError, OSError) as exc:
+            self._fail(exc, now)
+            return False
+        self._failed_at = None
+        self.reopens += 1
+        return True
+
     def _read(self) -> bytes:
+        # pyserial's in_waiting is a byte count (or 0/1 for socket://); with the zero read
+        # timeout, read(n) returns what is there, up to n bytes, without blocking
         waiting = getattr(self._serial, "in_waiting", None)
-        data: bytes = self._serial.read(waiting if waiting else 4096 if waiting is None else 1)
+        if waiting == 0:
+            return b""
+        data: bytes = self._serial.read(max(waiting or 0, 4096))
         return data
 
     def poll(self, now: float) -> Frame | None:
         from retarget.teleop.cyberglove import REQUEST
 
-        records = self.parser.feed(self._read())
-        if not self.stream_mode and (
-            records or (self._requested is not None and now - self._requested > self.timeout)
-        ):
-            self._serial.write(REQUEST)
-            self._requested = now
+        if (self._serial is None or self._failed_at is not None) and not self._reopen(now):
+            return None
+        try:
+            records = self.parser.feed(self._read())
+            if not self.stream_mode and (
+                records or (self._requested is not None and now - self._requested > self.timeout)
+            ):
+                self._serial.write(REQUEST)
+                self._requested = now
+        except OSError as exc:  # serial.SerialException is an OSError
+            self._fail(exc, now)
+            return None
         if not records:
             return None
         self.dropped += len(records) - 1
@@ -506,8 +555,10 @@ class CyberGloveSource(Source):
 
         if self._serial is not None:
             try:
-                if self.stream_mode:
+                if self.stream_mode and self._failed_at is None:
                     self._serial.write(STOP_STREAM)
+            except OSError:  # the port is gone; nothing to stop
+                pass
             finally:
                 if self._owned:
                     self._serial.close()
@@ -516,6 +567,8 @@ class CyberGloveSource(Source):
     def counters(self) -> dict[str, int]:
         out = super().counters()
         out.update({f"serial_{k}": v for k, v in self.parser.counters().items()})
+        out["serial_read_errors"] = self.read_errors
+        out["serial_reopens"] = self.reopens
         return out
 
 
