@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 
 from retarget.cli.common import add_command, format_table
+from retarget.cli.view import wrap
 from retarget.mappings import METHODS
 
 DEFAULT_HTML = "retarget_demo.html"
@@ -20,7 +21,7 @@ def register(subparsers: Any) -> None:
         subparsers,
         "demo",
         "map the bundled human recording onto every registered hand and summarise",
-        description=(
+        description=wrap(
             "Map the bundled human recording (calibration poses, power grasp, pinch, spread) "
             "onto every registered hand and print a per-hand summary: frames, time per frame, "
             "clamped values, and the range of the slave's subspace coordinates t.\n\n"

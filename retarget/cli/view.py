@@ -4,6 +4,7 @@ scene as one self-contained HTML file)."""
 from __future__ import annotations
 
 import argparse
+import textwrap
 import time
 from typing import Any
 
@@ -20,6 +21,11 @@ _PAIR_HELP = (
     "slave hangs from the UR5's flange and the arm follows the wrist poses (--poses, default "
     "the bundled ones that go with the demo recording)."
 )
+
+
+def wrap(text: str, width: int = 88) -> str:
+    """``text``'s paragraphs (blank-line separated) filled to ``width`` columns."""
+    return "\n\n".join(textwrap.fill(p, width) for p in text.split("\n\n"))
 
 
 def _add_pair_options(p: argparse.ArgumentParser) -> None:
@@ -44,7 +50,7 @@ def register(subparsers: Any) -> None:
         subparsers,
         "view",
         "show a master-slave pair moving in the meshcat viewer (browser)",
-        description=(
+        description=wrap(
             "Show a master hand driving a slave hand in the meshcat viewer, live in a browser.\n\n"
             + _PAIR_HELP
             + "\n\nThe recording plays at its own timing (its time column; 50 Hz without one), "
@@ -70,7 +76,7 @@ def register(subparsers: Any) -> None:
         subparsers,
         "render",
         "write a master-slave pair's animation as one self-contained HTML file",
-        description=(
+        description=wrap(
             "Write the scene of 'retarget view' with an animation of the recording as one "
             "self-contained HTML file (meshcat's static export: no server, no Python needed; "
             "open it in a browser). The animation plays at the recording's timing, looping; "

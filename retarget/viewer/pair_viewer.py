@@ -171,6 +171,7 @@ class PairViewer:
         self._root_T = self._static_roots()
         self.stats = UpdateStats()
         self.draw()
+        self.stats = UpdateStats()  # count the caller's updates, not the initial one
 
     # ------------------------------------------------------------------ construction
     @classmethod
