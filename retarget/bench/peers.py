@@ -19,7 +19,6 @@ A peer that cannot be imported or built gives a row saying why instead of number
 
 from __future__ import annotations
 
-import re
 import tempfile
 import xml.etree.ElementTree as ET
 from collections.abc import Callable, Sequence
@@ -30,6 +29,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
+from retarget.bench.report import short_error
 from retarget.bench.timing import stats_from_ns
 
 if TYPE_CHECKING:
@@ -195,7 +195,7 @@ def _row(
 
 
 def _failure(label: str, method: str, exc: BaseException, what: str) -> PeerRow:
-    text = re.sub(r"\s+", " ", f"{type(exc).__name__}: {exc}")[:160]
+    text = short_error(exc)
     return PeerRow(input=label, method=method, status=f"{what}: {text}")
 
 

@@ -19,13 +19,14 @@ For each row:
 
 from __future__ import annotations
 
-import re
 from dataclasses import dataclass, field
 from itertools import combinations
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
+
+from retarget.bench.report import short_error
 
 if TYPE_CHECKING:
     from retarget.hand import Hand
@@ -149,7 +150,7 @@ def lipschitz_estimate(x: FloatArray, y: FloatArray, pairs: int = RANDOM_PAIRS) 
 
 # --------------------------------------------------------------------------- rows
 def _failure(row: QualityRow, exc: BaseException, what: str) -> QualityRow:
-    row.status = f"{what}: " + re.sub(r"\s+", " ", f"{type(exc).__name__}: {exc}")[:160]
+    row.status = f"{what}: " + short_error(exc)
     return row
 
 
@@ -217,12 +218,19 @@ def quality_rows(
     methods: list[str],
     registry: RegistryArg = None,
 ) -> list[QualityRow]:
-    """Every (recording, slave, method) row, in that order."""
+    """Every (recording, slave, method) row, in that order; on keypoint recordings only the
+    methods that take keypoints (``map_keypoints``)."""
+    from retarget.mappings import mapping_class
+
     rows = []
     for data in inputs:
         for slave in slaves:
             if slave == data.master:
                 continue
             for method in methods:
+                if data.keypoints is not None and not hasattr(
+                    mapping_class(method), "map_keypoints"
+                ):
+                    continue  # a joint-angle method: nothing to map from keypoints
                 rows.append(quality_row(data, slave, method, registry))
     return rows

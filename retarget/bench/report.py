@@ -4,12 +4,20 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 MARKDOWN_NAME = "bench.md"
 JSON_NAME = "bench.json"
+
+
+def short_error(exc: BaseException, limit: int = 160) -> str:
+    """``Type: message`` on one line, without parenthesised file paths (they name this machine's
+    folders), at most ``limit`` characters."""
+    text = re.sub(r"\s*\([^()]*/[^()]*\)", "", f"{type(exc).__name__}: {exc}")
+    return re.sub(r"\s+", " ", text)[:limit]
 
 
 def _cell(value: Any, digits: int = 2) -> str:

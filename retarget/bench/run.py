@@ -281,7 +281,9 @@ def run_benchmarks(
     speed_dicts = [r.as_dict() for r in rows]
     peer_dicts = [r.as_dict() for r in peer_rows]
     notes += [
-        "Times: time.perf_counter_ns around each call; median and 99th percentile. Batch: best of "
+        "Times: time.perf_counter_ns around each call; median and 99th percentile; subspace one "
+        "frame and arm step: the best of 5 rounds (lowest median; every round's median is in the "
+        "JSON), since other work on a shared machine only adds time. Batch: best of "
         f"{s.batch_repeats} runs, one BLAS thread (threadpoolctl). Ratios against dexi-rs are per "
         "input, measured in the same process run.",
         "Side by side: every method gets the same wrist -> thumb/index/middle/ring tip vectors "

@@ -7,7 +7,6 @@ from __future__ import annotations
 import functools
 import inspect
 import os
-import re
 import shutil
 import sys
 from collections.abc import Callable
@@ -17,7 +16,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from retarget.bench.timing import best_seconds, run_child, thread_limit, time_calls
+from retarget.bench.report import short_error
+from retarget.bench.timing import best_seconds, run_child, thread_limit, time_calls, time_rounds
+
+#: Rounds of the per-call timings; the round with the lowest median is reported.
+ROUNDS = 5
 
 FloatArray = NDArray[np.float64]
 
@@ -48,7 +51,7 @@ class SpeedRow:
 
 
 def _failed(name: str, group: str, exc: BaseException, what: str = "not available") -> SpeedRow:
-    text = re.sub(r"\s+", " ", f"{type(exc).__name__}: {exc}")[:160]
+    text = short_error(exc)
     return SpeedRow(name=name, group=group, status=f"{what}: {text}")
 
 
@@ -71,14 +74,14 @@ def subspace_one_frame(slaves: tuple[str, ...], calls: int) -> list[SpeedRow]:
         m = mapping("human", slave)
         for label, fn in (("m(q)", m), ("m.map(q) (with clamp counts)", m.map)):
             with thread_limit(1):
-                stats = time_calls(fn, frames, calls, warmup=min(calls, 2000))
+                stats, medians = time_rounds(fn, frames, calls, ROUNDS, warmup=min(calls, 2000))
             rows.append(
                 SpeedRow(
                     name=f"subspace human->{slave}, one frame, {label}",
                     group="subspace",
                     median_us=stats.median_us,
                     p99_us=stats.p99_us,
-                    extra={"calls": stats.calls},
+                    extra={"calls_per_round": stats.calls, "round_medians_us": medians},
                 )
             )
     return rows
@@ -177,6 +180,11 @@ def fingertip_per_frame(slaves: tuple[str, ...], frames: int) -> list[SpeedRow]:
 
 
 # --------------------------------------------------------------------------- arm
+def _step_keep_error(follower: Any, errors: list[float], x: tuple[FloatArray, FloatArray]) -> None:
+    """One follower step on (tracker pose, hand joints), keeping its palm position error [m]."""
+    errors.append(follower.step(x[0], x[1]).position_error_m)
+
+
 def arm_step(hand: str, steps: int) -> SpeedRow:
     """One :meth:`retarget.arm.ArmFollower.step` (UR5 + hand) along the bundled demo wrist
     poses, the hand's joints from the subspace mapping of the demo recording."""
@@ -194,15 +202,17 @@ def arm_step(hand: str, steps: int) -> SpeedRow:
         q_hand = mapping("human", hand)(demo_q())
         dt = float(np.median(np.diff(poses.time))) if len(poses) > 1 else 0.01
         follower = ArmFollower("ur5", hand, dt=dt)
-        follower.reset()
         n = min(steps, len(mats))
-        inputs = [(mats[i % len(mats)], q_hand[i % len(q_hand)]) for i in range(n)]
-        errors = []
-
-        def call(x: tuple[FloatArray, FloatArray]) -> None:
-            errors.append(follower.step(x[0], x[1]).position_error_m)
-
-        stats = time_calls(call, inputs, n, warmup=0)
+        inputs = [(mats[i], q_hand[i % len(q_hand)]) for i in range(n)]
+        errors: list[float] = []
+        results = []
+        for _ in range(ROUNDS):
+            follower.reset()
+            errors.clear()
+            step = functools.partial(_step_keep_error, follower, errors)
+            results.append(time_calls(step, inputs, n, warmup=0))
+        stats = min(results, key=lambda r: r.median_us)
+        medians = [round(r.median_us, 3) for r in results]
     except Exception as exc:
         return _failed(name, "arm", exc, "failed")
     return SpeedRow(
@@ -212,7 +222,7 @@ def arm_step(hand: str, steps: int) -> SpeedRow:
         p99_us=stats.p99_us,
         error_mm=float(np.mean(errors) * 1e3),
         note="error: mean palm position error after the step (demo wrist poses)",
-        extra={"steps": n},
+        extra={"steps_per_round": n, "round_medians_us": medians},
     )
 
 

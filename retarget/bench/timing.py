@@ -64,6 +64,18 @@ def time_calls(
     return stats_from_ns(samples)
 
 
+def time_rounds(
+    fn: Callable[[Any], Any], inputs: Sequence[Any], calls: int, rounds: int, warmup: int = 100
+) -> tuple[CallStats, list[float]]:
+    """:func:`time_calls` in ``rounds`` rounds of ``calls // rounds`` calls; returns the round
+    with the lowest median (other processes on a shared machine only ever add time) and every
+    round's median [us]."""
+    per_round = max(1, calls // max(1, rounds))
+    results = [time_calls(fn, inputs, per_round, warmup) for _ in range(max(1, rounds))]
+    best = min(results, key=lambda r: r.median_us)
+    return best, [round(r.median_us, 3) for r in results]
+
+
 def best_seconds(fn: Callable[[], Any], repeats: int) -> float:
     """The shortest wall time [s] of ``repeats`` runs of ``fn()``."""
     best = float("inf")
