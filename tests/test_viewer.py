@@ -498,3 +498,32 @@ def test_view_cli_ctrl_c_stops_cleanly(
     )
     assert code == 0, err
     assert "Ctrl-C to stop" in out and "stopped" in out and "showed 0 frames" in out
+
+
+def test_demo_with_a_display_serves_and_opens_the_browser(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import webbrowser
+
+    import retarget.viewer.session as session
+
+    opened: list[str] = []
+    monkeypatch.setattr(session, "display_available", lambda: True)
+    monkeypatch.setattr(webbrowser, "open", lambda url, new=0: opened.append(url) or True)
+    monkeypatch.chdir(tmp_path)
+    code, out, err = run(capsys, "demo", "--duration", "0.3")
+    assert code == 0, err
+    assert "\nsdh8 " in out  # the summary first
+    assert re.search(r"viewer: http://127\.0\.0\.1:\d+/static/", out)
+    assert len(opened) == 1 and opened[0].startswith("http://127.0.0.1:")
+    assert "showed " in out and not list(tmp_path.iterdir())  # live: no HTML file
+
+
+def test_display_detection_follows_the_environment(monkeypatch: pytest.MonkeyPatch) -> None:
+    import sys
+
+    if sys.platform in ("darwin", "win32"):
+        pytest.skip("macOS and Windows always count as having a display")
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    assert display_available() is False
