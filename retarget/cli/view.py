@@ -140,6 +140,11 @@ def play_live(
     with MeshcatServer(host=host, port=port) as server:
         viewer = frames.viewer(window=server.window())
         print(f"viewer: {server.web_url}")
+        if host not in ("127.0.0.1", "localhost", "::1"):
+            print(
+                f"note: the viewer listens on {host}, port {server.port}: other machines open "
+                f"http://<this machine's address>:{server.port}/static/"
+            )
         for role, names in viewer.skipped.items():
             print(f"note: {role}: {len(names)} visual(s) meshcat cannot draw: {', '.join(names)}")
         if open_browser:
