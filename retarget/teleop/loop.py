@@ -145,9 +145,9 @@ class LoopStats:
             f"latency input -> command: p50 {j['latency_p50_ms']:.3f} ms, p99 "
             f"{j['latency_p99_ms']:.3f} ms, max {j['latency_max_ms']:.3f} ms; compute per tick "
             f"p50 {j['compute_p50_ms']:.3f} ms, p99 {j['compute_p99_ms']:.3f} ms",
-            f"frames {self.frames}, dropped {self.dropped}, rejected {self.rejected_total} "
+            f"frames {self.frames}, dropped {self.dropped}, rejected {self.rejected_total}"
             + (
-                "(" + ", ".join(f"{k} {v}" for k, v in self.rejected.items() if v) + ")"
+                " (" + ", ".join(f"{k} {v}" for k, v in self.rejected.items() if v) + ")"
                 if self.rejected_total
                 else ""
             ),
