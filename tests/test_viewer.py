@@ -527,3 +527,55 @@ def test_display_detection_follows_the_environment(monkeypatch: pytest.MonkeyPat
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     assert display_available() is False
+
+
+_TOY_URDF = """<robot name="toy">
+  <link name="palm"><visual><geometry><box size="0.05 0.02 0.08"/></geometry></visual></link>
+  <link name="finger">
+    <visual><geometry><cylinder radius="0.01" length="0.05"/></geometry></visual>
+    <visual><geometry><mesh filename="{mesh}"/></geometry></visual>
+  </link>
+  <joint name="bend" type="revolute">
+    <parent link="palm"/><child link="finger"/><origin xyz="0 0 0.08"/>
+    <axis xyz="1 0 0"/><limit lower="0" upper="1.5" effort="1" velocity="1"/>
+  </joint>
+</robot>
+"""
+
+
+def test_a_user_hand_with_an_unsupported_mesh(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    (tmp_path / "finger.ply").write_text("ply\n")
+    urdf = tmp_path / "toy.urdf"
+    urdf.write_text(_TOY_URDF.format(mesh=tmp_path / "finger.ply"))
+    registry = tmp_path / "robots"
+    retarget.add_robot(urdf, "toy", {"bend": "curl"}, palm="palm", registry=registry)
+    toy = retarget.load_hand("toy", registry)
+    visual = HandVisual(toy)
+    assert len(visual.parts) == 2 and len(visual.skipped) == 1  # box + cylinder; no .ply
+    code, out, err = run(
+        capsys, "view", "--registry", str(registry), "--from", "human", "--to", "toy",
+        "--duration", "0.2",
+    )  # fmt: skip
+    assert code == 0, err
+    assert "note: slave: 1 visual(s) meshcat cannot draw" in out
+
+
+def test_a_user_hand_with_a_broken_mesh_is_one_clear_error(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    (tmp_path / "finger.stl").write_bytes(b"not an stl file")
+    urdf = tmp_path / "toy.urdf"
+    urdf.write_text(_TOY_URDF.format(mesh=tmp_path / "finger.stl"))
+    registry = tmp_path / "robots"
+    retarget.add_robot(urdf, "toy", {"bend": "curl"}, palm="palm", registry=registry)
+    out = tmp_path / "toy.html"
+    code, _, err = run(
+        capsys, "render", "--registry", str(registry), "--from", "human", "--to", "toy",
+        "--output", str(out),
+    )  # fmt: skip
+    assert code == 2 and err.count("\n") == 1
+    assert "hand 'toy': cannot load its visual geometry" in err
+    assert "meshes must be readable STL, DAE or OBJ files" in err
+    assert not out.exists()

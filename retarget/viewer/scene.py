@@ -23,6 +23,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from retarget.viewer import ViewerError
+
 if TYPE_CHECKING:
     from retarget.hand import Hand
 
@@ -102,6 +104,27 @@ def meshcat_geometry(geometry_object: Any, cache: dict[Path, Any]) -> tuple[Any,
     return None
 
 
+def drawable_visuals(xml: str) -> tuple[str, list[str]]:
+    """The URDF text without the visuals whose mesh format meshcat cannot load (anything but
+    STL, DAE, OBJ), and ``link: file`` for each visual removed."""
+    import xml.etree.ElementTree as ET
+
+    robot = ET.fromstring(xml)
+    skipped: list[str] = []
+    for link in robot.findall("link"):
+        for visual in link.findall("visual"):
+            mesh = visual.find("geometry/mesh")
+            if mesh is None:
+                continue
+            filename = mesh.get("filename", "")
+            if Path(filename).suffix.lower() not in MESH_FORMATS:
+                link.remove(visual)
+                skipped.append(f"{link.get('name', '')}: {filename}")
+    if not skipped:
+        return xml, skipped
+    return ET.tostring(robot, encoding="unicode"), skipped
+
+
 class HandVisual:
     """A hand's visual parts and the forward kinematics that places them.
 
@@ -115,14 +138,21 @@ class HandVisual:
 
         self.hand = hand
         dirs = [str(p) for p in hand.source.package_dirs]
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            model = pin.buildGeomFromUrdfString(
-                hand.model, hand.source.xml, pin.GeometryType.VISUAL, package_dirs=dirs
-            )
+        xml, skipped = drawable_visuals(hand.source.xml)
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                model = pin.buildGeomFromUrdfString(
+                    hand.model, xml, pin.GeometryType.VISUAL, package_dirs=dirs
+                )
+        except (RuntimeError, ValueError) as exc:
+            reason = str(exc).strip().splitlines()[-1] if str(exc).strip() else type(exc).__name__
+            raise ViewerError(
+                f"hand {hand.name!r}: cannot load its visual geometry from {hand.source.path}: "
+                f"{reason}; meshes must be readable STL, DAE or OBJ files"
+            ) from None
         cache: dict[Path, Any] = {}
         parts: list[VisualPart] = []
-        skipped: list[str] = []
         for obj in model.geometryObjects:
             converted = meshcat_geometry(obj, cache)
             if converted is None:
