@@ -302,3 +302,20 @@ def test_gamepad_source_reads_joystick_events(tmp_path) -> None:
     source.close()
     with pytest.raises(SourceError, match="is a joystick plugged in"):
         GamepadSource(human, str(tmp_path / "missing")).open(0.0)
+
+
+def test_realtime_priority_is_checked_and_restored(sdh8_mapping) -> None:
+    import os
+
+    source = SyntheticSource(sdh8_mapping.master)
+    with pytest.raises(TeleopError, match=r"real-time priority must be 1\.\.99, got 0"):
+        TeleopLoop(sdh8_mapping, source, priority=0)
+    before = os.sched_getscheduler(0)
+    loop = TeleopLoop(sdh8_mapping, source, rate=500.0, priority=1)
+    try:
+        stats = loop.run(max_steps=10, handle_signals=False)
+    except TeleopError as exc:  # an unprivileged account: one clear error
+        assert "not permitted" in str(exc)
+    else:
+        assert stats.steps == 10
+    assert os.sched_getscheduler(0) == before

@@ -78,6 +78,13 @@ def register(subparsers: Any) -> None:
         "--input-margin", type=float, default=0.5, help="reject values this far past limits"
     )
     p.add_argument("--max-bytes", type=int, default=65536, help="largest network message")
+    p.add_argument(
+        "--realtime",
+        type=int,
+        metavar="PRIO",
+        help="run the loop with real-time priority PRIO (1..99, SCHED_FIFO; Linux, needs root "
+        "or CAP_SYS_NICE)",
+    )
     p.add_argument("--quiet", action="store_true", help="no live status line")
     p.set_defaults(run=run)
 
@@ -158,6 +165,7 @@ def run(args: argparse.Namespace) -> int:
         arm=follower,
         pose_source=pose_source,
         status=None if args.quiet else sys.stderr,
+        priority=args.realtime,
     )
     sinks: list[Sink] = []
     try:

@@ -23,11 +23,12 @@ closes the sinks with the statistics (a recording sink flushes and saves them).
 from __future__ import annotations
 
 import math
+import os
 import signal
 import sys
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, TextIO
 
@@ -174,7 +175,10 @@ class TeleopLoop:
     ``pose_source``, or from the frames' ``wrist`` when ``pose_source`` is None), held while
     the poses are stale; ``status``: a stream for the live status line (None: silent),
     refreshed every ``status_period`` [s]; ``start``: the slave's assumed starting pose
-    (default: the safe pose).
+    (default: the safe pose); ``priority`` (1..99, None: off): run the loop's thread with
+    the real-time policy SCHED_FIFO at this priority (Linux; needs root, CAP_SYS_NICE or an
+    rtprio limit), so that other processes on a busy machine cannot delay its ticks; the
+    previous policy is restored when the run ends.
     """
 
     def __init__(
@@ -192,6 +196,7 @@ class TeleopLoop:
         status_period: float = 0.5,
         start: Sequence[float] | None = None,
         spin: float = 0.0003,
+        priority: int | None = None,
     ) -> None:
         if not (math.isfinite(rate) and 0 < rate <= 20000):
             raise TeleopError(f"rate must be in (0, 20000] Hz, got {rate}")
@@ -199,6 +204,9 @@ class TeleopLoop:
             raise TeleopError(
                 f"filter target {filter_on!r} unknown; targets: {', '.join(FILTER_TARGETS)}"
             )
+        if priority is not None and not 1 <= priority <= 99:
+            raise TeleopError(f"real-time priority must be 1..99, got {priority}")
+        self.priority = priority
         self.mapping = mapping
         self.master = mapping.master
         self.slave = mapping.slave
@@ -306,6 +314,23 @@ class TeleopLoop:
         return out
 
     # ------------------------------------------------------------------ the loop
+    def _enter_realtime(self) -> Callable[[], None] | None:
+        """Switch this thread to SCHED_FIFO; returns how to switch back (None: unchanged)."""
+        if self.priority is None:
+            return None
+        if not hasattr(os, "sched_setscheduler"):
+            raise TeleopError("real-time priority needs Linux (os.sched_setscheduler)")
+        policy = os.sched_getscheduler(0)
+        param = os.sched_getparam(0)
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self.priority))
+        except PermissionError:
+            raise TeleopError(
+                f"real-time priority {self.priority}: not permitted; run as root, give "
+                "python CAP_SYS_NICE, or raise the rtprio limit (ulimit -r)"
+            ) from None
+        return lambda: os.sched_setscheduler(0, policy, param)
+
     def _sleep_until(self, deadline: float) -> None:
         remaining = deadline - time.perf_counter()
         if remaining > self.spin:
@@ -342,6 +367,7 @@ class TeleopLoop:
             for signum in (signal.SIGINT, signal.SIGTERM):
                 previous[signum] = signal.signal(signum, self._on_signal)
         self._stop.clear()
+        restore = self._enter_realtime()
         self._perf0 = time.perf_counter()
         self._wall0 = time.time()
         stats = self.stats
@@ -385,6 +411,8 @@ class TeleopLoop:
                     self.status.write("\r" + stats.status_line(t, self.safety.state))
                     self.status.flush()
         finally:
+            if restore is not None:
+                restore()
             for signum, handler in previous.items():
                 signal.signal(signum, handler)
             self._collect()
