@@ -577,5 +577,5 @@ def test_a_user_hand_with_a_broken_mesh_is_one_clear_error(
     )  # fmt: skip
     assert code == 2 and err.count("\n") == 1
     assert "hand 'toy': cannot load its visual geometry" in err
-    assert "meshes must be readable STL, DAE or OBJ files" in err
+    assert "finger.stl" in err and "meshes must be readable STL, DAE or OBJ files" in err
     assert not out.exists()

@@ -104,6 +104,16 @@ def meshcat_geometry(geometry_object: Any, cache: dict[Path, Any]) -> tuple[Any,
     return None
 
 
+def _loader_message(text: str) -> str:
+    """The useful part of a Pinocchio/coal mesh-loader error: what follows ``message:``."""
+    lines = [line.strip() for line in text.strip().splitlines() if line.strip()]
+    for k, line in enumerate(lines):
+        if line.startswith("message:"):
+            rest = [line.removeprefix("message:").strip(), *lines[k + 1 :]]
+            return " ".join(r.rstrip(".") for r in rest if not r.startswith("Hint:"))
+    return lines[-1] if lines else ""
+
+
 def drawable_visuals(xml: str) -> tuple[str, list[str]]:
     """The URDF text without the visuals whose mesh format meshcat cannot load (anything but
     STL, DAE, OBJ), and ``link: file`` for each visual removed."""
@@ -146,7 +156,7 @@ class HandVisual:
                     hand.model, xml, pin.GeometryType.VISUAL, package_dirs=dirs
                 )
         except (RuntimeError, ValueError) as exc:
-            reason = str(exc).strip().splitlines()[-1] if str(exc).strip() else type(exc).__name__
+            reason = _loader_message(str(exc)) or type(exc).__name__
             raise ViewerError(
                 f"hand {hand.name!r}: cannot load its visual geometry from {hand.source.path}: "
                 f"{reason}; meshes must be readable STL, DAE or OBJ files"
