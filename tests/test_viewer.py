@@ -579,3 +579,10 @@ def test_a_user_hand_with_a_broken_mesh_is_one_clear_error(
     assert "hand 'toy': cannot load its visual geometry" in err
     assert "finger.stl" in err and "meshes must be readable STL, DAE or OBJ files" in err
     assert not out.exists()
+
+
+def test_update_takes_one_frame_at_a_time(pair: tuple) -> None:  # type: ignore[type-arg]
+    master, slave = pair
+    viewer = PairViewer(master, slave)
+    with pytest.raises(retarget.InputError, match=r"one frame at a time, shape \(23,\), got"):
+        viewer.update(np.tile(master.origin, (2, 1)), slave.origin)

@@ -11,8 +11,9 @@ spread, size, curl, one unit per axis); the master's t (the three numbers the ma
 on) is the larger, translucent marker, the slave's achieved t the smaller, solid one.
 
 A frame's :meth:`PairViewer.update` computes the transforms of the moving nodes and sends only
-those that changed: an unchanged hand costs one comparison, a changed one a forward kinematics
-pass and one message per moving joint whose placement changed.
+those that changed: an unchanged frame costs one comparison, a changed one a forward kinematics
+pass per hand and one message per moving joint whose placement changed, all of a frame's
+messages pipelined to a live server in one round trip.
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from retarget.errors import InputError
 from retarget.subspace import AXES, limit_extremes
 from retarget.viewer import ViewerError
 from retarget.viewer.scene import HandVisual, rgb_int
@@ -333,7 +335,7 @@ class PairViewer:
         self._set_property("/Axes", "visible", False)
         x, y, z = layout.camera
         # The camera object sits in a frame rotated +90 deg about x: world (x, y, z) = (x, -z', y').
-        self._set_property("/Cameras/default/rotated/<object>", "position", [x, z - 0.0, -y])
+        self._set_property("/Cameras/default/rotated/<object>", "position", [x, z, -y])
         self._set_transform(ROOT, translation(0.0, 0.0, -layout.lift))
         colors = {"master": MASTER_COLOR, "slave": SLAVE_COLOR, "arm": ARM_COLOR}
         for role, visual in self._visuals.items():
@@ -438,7 +440,10 @@ class PairViewer:
             inputs["arm"] = self.arm.check_frames(q_arm, "arm joint values")
         for role, q in inputs.items():
             if q.ndim != 1:
-                raise ValueError(f"{role}: one frame at a time, shape (n,)")
+                raise InputError(
+                    f"{role} joint values: the viewer shows one frame at a time, shape "
+                    f"({q.shape[-1]},), got {q.shape}"
+                )
             placements = self._visuals[role].joint_placements(q)
             out.update(zip(self._paths[role], placements))
         if self.arm is not None:
