@@ -39,7 +39,7 @@ class Settings:
     def for_mode(cls, quick: bool) -> Settings:
         if quick:
             return cls(2000, 100_000, 2, 10, 30, 1, 40, 1, 12, ("sdh8", "allegro"))
-        return cls(200_000, 1_000_000, 5, 200, 500, 5, 1, 2, 1, None)
+        return cls(200_000, 1_000_000, 10, 200, 500, 5, 1, 2, 1, None)
 
 
 def _inputs_for_peers(stride: int) -> tuple[list[tuple[str, Any, Any]], list[str]]:
