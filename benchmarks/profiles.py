@@ -1,6 +1,7 @@
 """Profiles behind the missed targets, written to benchmarks/results/profile.txt:
 
-* fingertip mapping human -> allegro (mink) per frame: cProfile of the side-by-side input;
+* fingertip mapping human -> allegro (mink) per frame: cProfile of the side-by-side input, and
+  a sizing prototype of the same IK step without mink's task machinery;
 * one arm-following step (UR5 + sdh8, mink): cProfile along the demo wrist poses;
 * batch subspace mapping of 1e6 frames: where the time goes (allocating and first touching the
   output, the matrix product, the element-wise steps).
@@ -62,6 +63,61 @@ def fingertip(out: io.StringIO) -> None:
     _profile(run, "fingertip", out)
 
 
+def direct_qp(out: io.StringIO) -> None:
+    """Sizing the mink overhead: the same kind of IK step (stacked fingertip position
+    Jacobians, a small posture term, joint-limit box) assembled by hand and solved by daqp
+    directly, on the Allegro hand and the side-by-side targets. A prototype for the report,
+    not the project's mapping: it lacks mink's damping and limit terms, so its error differs."""
+    import daqp
+    import mujoco
+
+    from retarget.kinematics import mujoco_twin
+
+    hand = retarget.load_hand("allegro")
+    twin = mujoco_twin(hand)
+    model = twin.model
+    data = mujoco.MjData(model)
+    tips = [twin.body(hand.fingertip_frames[k]) for k in peers.FINGERS]
+    q0 = twin.qpos(hand.origin)
+    data.qpos[:] = q0
+    mujoco.mj_kinematics(model, data)
+    palm = twin.body(hand.palm_frame or "")
+    R, p = data.xmat[palm].reshape(3, 3).copy(), data.xpos[palm].copy()
+    lower, upper = model.jnt_range[:, 0].copy(), model.jnt_range[:, 1].copy()
+    nv = model.nv
+    jac, no_rows, eye = np.zeros((3, nv)), np.zeros((0, nv)), np.eye(nv)
+
+    def step(targets: np.ndarray) -> None:
+        mujoco.mj_kinematics(model, data)
+        mujoco.mj_comPos(model, data)
+        H = 1e-3 * eye
+        f = 1e-3 * (data.qpos - q0)
+        for body, target in zip(tips, targets):
+            mujoco.mj_jacBody(model, data, jac, None, body)
+            H += jac.T @ jac
+            f -= jac.T @ (target - data.xpos[body])
+        x, *_ = daqp.solve(H, f, no_rows, upper - data.qpos, lower - data.qpos)
+        data.qpos[:] += x
+
+    human = retarget.load_hand("human")
+    q = inputs.demo_recording().for_hand(human)
+    vectors = inputs.hand_fingertip_vectors(human, q, peers.FINGERS) * 1.6
+    world = vectors @ R.T + p
+    data.qpos[:] = q0
+    times, solved = [], []
+    for targets in world:
+        start = time.perf_counter_ns()
+        step(targets)
+        times.append(time.perf_counter_ns() - start)
+        solved.append(twin.q(data.qpos))
+    error = peers.fingertip_error_mm(hand, np.array(solved), vectors)
+    out.write(
+        "\n## sizing prototype: one hand-assembled QP step per frame (daqp directly), allegro\n\n"
+        f"- {np.median(times) / 1e3:.0f} us per frame (median), fingertip-vector error "
+        f"{error.mean():.1f} mm mean (no mink damping / limit terms)\n"
+    )
+
+
 def arm(out: io.StringIO) -> None:
     """Arm following steps along the demo wrist poses."""
     from retarget.arm import ArmFollower
@@ -115,6 +171,7 @@ def main(path: Path) -> None:
     out.write(f"# Profiles ({machine['date_utc']})\n\nMachine: {machine_line(machine)}\n")
     batch(out)
     fingertip(out)
+    direct_qp(out)
     arm(out)
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(out.getvalue(), encoding="utf-8")
