@@ -120,6 +120,7 @@ body {{ margin: 0; }}
 #meshcat-pane {{ width: 100vw; height: 100vh; overflow: hidden; }}
 #retarget-legend {{ position: absolute; left: 12px; top: 10px; font: 14px sans-serif;
   color: #222; background: rgba(255, 255, 255, 0.75); padding: 6px 10px; border-radius: 4px; }}
+#retarget-legend .note {{ font-size: 12px; color: #555; }}
 #retarget-legend .swatch {{ display: inline-block; width: 12px; height: 12px;
   margin: 0 4px 0 10px; vertical-align: -1px; border-radius: 2px; }}
 </style>
@@ -157,6 +158,8 @@ def legend_html(viewer: PairViewer) -> str:
     return (
         f"{swatch(MASTER_COLOR)}{html_escape.escape(viewer.master.name)} (master)"
         f"{swatch(SLAVE_COLOR)}{html_escape.escape(viewer.slave.name)} (slave{arm}){method}"
+        '<br><span class="note">cube: subspace pose t = (spread, size, curl); '
+        "large marker: master, small: slave</span>"
     )
 
 
