@@ -74,8 +74,8 @@ def test_replay_at_500_hz(sdh8_mapping, capsys: pytest.CaptureFixture[str]) -> N
     with capsys.disabled():
         print(
             f"\nreplay at 500 Hz: achieved {stats.achieved_rate:.1f} Hz, latency p50 "
-            f"{stats.percentile_ms(stats.latency, 50):.3f} ms, p99 "
-            f"{stats.percentile_ms(stats.latency, 99):.3f} ms, overruns {stats.overruns}"
+            f"{stats.latency.percentile_ms(50):.3f} ms, p99 "
+            f"{stats.latency.percentile_ms(99):.3f} ms, overruns {stats.overruns}"
         )
     assert stats.stopped_by == "duration"
     assert stats.steps == len(commands) > 100
@@ -319,3 +319,20 @@ def test_realtime_priority_is_checked_and_restored(sdh8_mapping) -> None:
     else:
         assert stats.steps == 10
     assert os.sched_getscheduler(0) == before
+
+
+def test_durations_percentiles_in_bounded_memory() -> None:
+    from retarget.teleop.loop import Durations
+
+    rng = np.random.default_rng(2)
+    samples = rng.lognormal(mean=math.log(2e-4), sigma=0.5, size=20000)
+    d = Durations(recent=100)
+    for x in samples:
+        d.add(float(x))
+    assert d.count == 20000 and len(d.recent) == 100
+    for q in (1, 50, 99):
+        assert d.percentile(q) == pytest.approx(np.percentile(samples, q), rel=0.02)
+    assert d.percentile(100) == samples.max() and d.mean == pytest.approx(samples.mean())
+    d.add(-1e-3)  # a negative latency (clock skew) lands in the first bin, min stays exact
+    assert d.min == -1e-3 and d.percentile(0) == -1e-3
+    assert math.isnan(Durations().percentile(50))

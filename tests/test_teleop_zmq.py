@@ -132,7 +132,7 @@ def test_two_processes_over_zmq() -> None:
     assert counters["malformed"] == sum(
         v for k, v in counters.items() if k.startswith("malformed_")
     )
-    p99 = stats.percentile_ms(stats.latency, 99)
+    p99 = stats.latency.percentile_ms(99)
     print(f"zmq: {stats.frames} frames, latency p99 {p99:.3f} ms, malformed {counters}")
     assert math.isfinite(p99)
     received = []

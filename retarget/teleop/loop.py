@@ -28,6 +28,7 @@ import signal
 import sys
 import threading
 import time
+from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, TextIO
@@ -49,6 +50,73 @@ FloatArray = NDArray[np.float64]
 FILTER_TARGETS = ("subspace", "joints")
 
 
+class Durations:
+    """Durations [s] in bounded memory, for runs of any length.
+
+    Every sample goes into a histogram of :data:`BINS` logarithmic bins from 100 ns to 100 s
+    (1.7 % wide; shorter and negative durations fall in the first bin, longer in the last);
+    percentiles are read from it (to the bin's precision), the mean, minimum and maximum are
+    exact, and the last ``recent`` samples are kept for the live status line.
+    """
+
+    BINS = 1200
+    LOW = 1e-7
+    DECADES = 9.0
+
+    def __init__(self, recent: int = 1000) -> None:
+        self.counts = np.zeros(self.BINS, dtype=np.int64)
+        self.count = 0
+        self.total = 0.0
+        self.min = math.inf
+        self.max = -math.inf
+        self.recent: deque[float] = deque(maxlen=recent)
+        self._scale = self.BINS / self.DECADES
+        self._offset = -math.log10(self.LOW)
+
+    def add(self, seconds: float) -> None:
+        """Add one sample [s]."""
+        if seconds > self.LOW:
+            k = min(int((math.log10(seconds) + self._offset) * self._scale), self.BINS - 1)
+        else:
+            k = 0
+        self.counts[k] += 1
+        self.count += 1
+        self.total += seconds
+        self.min = min(self.min, seconds)
+        self.max = max(self.max, seconds)
+        self.recent.append(seconds)
+
+    def __len__(self) -> int:
+        return self.count
+
+    def percentile(self, q: float) -> float:
+        """The ``q``-th percentile (0..100) [s]: the centre of the bin holding it (clamped to
+        the exact minimum and maximum); nan without samples."""
+        if not self.count:
+            return math.nan
+        if q >= 100:
+            return self.max
+        if q <= 0:
+            return self.min
+        rank = q / 100.0 * self.count
+        k = int(np.searchsorted(np.cumsum(self.counts), max(rank, 1e-12)))
+        centre = 10 ** ((k + 0.5) / self._scale - self._offset)
+        return float(min(max(centre, self.min), self.max))
+
+    def percentile_ms(self, q: float) -> float:
+        """:meth:`percentile` in milliseconds."""
+        return self.percentile(q) * 1e3
+
+    @property
+    def mean(self) -> float:
+        """The exact mean [s] (nan without samples)."""
+        return self.total / self.count if self.count else math.nan
+
+
+def _recent_ms(values: deque[float], q: float) -> float:
+    return float(np.percentile(values, q) * 1e3) if values else math.nan
+
+
 @dataclass
 class LoopStats:
     """Statistics of one run; :meth:`to_json` is what is saved beside a recording.
@@ -57,7 +125,9 @@ class LoopStats:
     source delivered; ``dropped``: frames superseded before the loop took them; ``rejected``:
     frames refused by the input guard, by reason; ``malformed``: network messages dropped;
     ``*_clamps``: joint values clamped (input to the master's limits, mapping output to the
-    slave's limits, velocity limiting, final limits); ``states``: ticks per watchdog state.
+    slave's limits, velocity limiting, final limits); ``states``: ticks per watchdog state;
+    ``latency`` (input stamp -> command), ``compute`` (work per tick), ``filter_lag`` (the
+    filter's time constant per filtered tick): :class:`Durations`.
     """
 
     rate: float
@@ -72,9 +142,9 @@ class LoopStats:
     limit_clamps: int = 0
     overruns: int = 0
     states: dict[str, int] = field(default_factory=dict)
-    latency: list[float] = field(default_factory=list, repr=False)
-    compute: list[float] = field(default_factory=list, repr=False)
-    filter_lag: list[float] = field(default_factory=list, repr=False)
+    latency: Durations = field(default_factory=Durations, repr=False)
+    compute: Durations = field(default_factory=Durations, repr=False)
+    filter_lag: Durations = field(default_factory=Durations, repr=False)
     source: dict[str, int] = field(default_factory=dict)
     arm_steps: int = 0
     stopped_by: str = ""
@@ -89,14 +159,10 @@ class LoopStats:
         """Frames rejected for any reason."""
         return sum(self.rejected.values())
 
-    def percentile_ms(self, values: Sequence[float], q: float) -> float:
-        """The ``q``-th percentile of ``values`` [s] in milliseconds (nan when empty)."""
-        return float(np.percentile(values, q) * 1e3) if len(values) else math.nan
-
     @property
     def filter_lag_ms(self) -> float:
         """Mean filter lag (time constant) [ms]; 0 without a filter."""
-        return float(np.mean(self.filter_lag) * 1e3) if self.filter_lag else 0.0
+        return self.filter_lag.mean * 1e3 if self.filter_lag.count else 0.0
 
     def to_json(self) -> dict[str, Any]:
         """A JSON-able summary (no per-tick arrays)."""
@@ -105,11 +171,11 @@ class LoopStats:
             "achieved_rate_hz": round(self.achieved_rate, 3),
             "steps": self.steps,
             "elapsed_s": round(self.elapsed, 6),
-            "latency_p50_ms": round(self.percentile_ms(self.latency, 50), 6),
-            "latency_p99_ms": round(self.percentile_ms(self.latency, 99), 6),
-            "latency_max_ms": round(self.percentile_ms(self.latency, 100), 6),
-            "compute_p50_ms": round(self.percentile_ms(self.compute, 50), 6),
-            "compute_p99_ms": round(self.percentile_ms(self.compute, 99), 6),
+            "latency_p50_ms": round(self.latency.percentile_ms(50), 6),
+            "latency_p99_ms": round(self.latency.percentile_ms(99), 6),
+            "latency_max_ms": round(self.latency.percentile_ms(100), 6),
+            "compute_p50_ms": round(self.compute.percentile_ms(50), 6),
+            "compute_p99_ms": round(self.compute.percentile_ms(99), 6),
             "frames": self.frames,
             "dropped": self.dropped,
             "rejected": dict(self.rejected),
@@ -128,10 +194,10 @@ class LoopStats:
 
     def status_line(self, t: float, state: str) -> str:
         """The live one-line status."""
-        window = self.latency[-500:]
+        window = self.latency.recent
         return (
             f"t {t:7.2f} s | {self.achieved_rate:7.1f} Hz | latency p50 "
-            f"{self.percentile_ms(window, 50):6.3f} ms p99 {self.percentile_ms(window, 99):6.3f} ms"
+            f"{_recent_ms(window, 50):6.3f} ms p99 {_recent_ms(window, 99):6.3f} ms"
             f" | frames {self.frames} dropped {self.dropped} rejected {self.rejected_total}"
             f" | clamps {self.mapping_clamps + self.limit_clamps} velocity {self.velocity_clamps}"
             f" | {state}"
@@ -159,7 +225,7 @@ class LoopStats:
         malformed = self.source.get("malformed", 0)
         if malformed:
             lines.append(f"malformed network messages dropped: {malformed}")
-        if self.filter_lag:
+        if self.filter_lag.count:
             lines.append(f"filter lag (time constant): {self.filter_lag_ms:.2f} ms")
         return "\n".join(lines)
 
@@ -254,7 +320,7 @@ class TeleopLoop:
             return q
         tm = self.master.subspace.to_subspace(q)
         tf = self.filter(tm, t)
-        self.stats.filter_lag.append(self.filter.lag)
+        self.stats.filter_lag.add(self.filter.lag)
         out: FloatArray = q + self._shift @ (tf - tm)
         return out
 
@@ -275,7 +341,7 @@ class TeleopLoop:
                 target = result.q
                 if self.filter is not None and self.filter_on == "joints":
                     target = np.clip(self.filter(target, t), self.slave.lower, self.slave.upper)
-                    stats.filter_lag.append(self.filter.lag)
+                    stats.filter_lag.add(self.filter.lag)
                 self._q_master = q
                 self._t_master = self.master.subspace.to_subspace(q)
                 self._last_good = t
@@ -299,7 +365,7 @@ class TeleopLoop:
             stats.arm_steps += 1
         issued = self.wall()
         if fresh_stamp is not None:
-            stats.latency.append(issued - fresh_stamp)
+            stats.latency.add(issued - fresh_stamp)
         out = Command(
             q=command,
             t=t,
@@ -395,7 +461,7 @@ class TeleopLoop:
                     break
                 self.step(tick - self._perf0)
                 done = time.perf_counter()
-                stats.compute.append(done - tick)
+                stats.compute.add(done - tick)
                 stats.steps += 1
                 stats.elapsed = tick - start
                 deadline += self.period
