@@ -385,6 +385,8 @@ class ZmqSource(Source):
                 self.last_error = "bad_names: names do not match the master's joints"
                 return None
             order = np.array([message.names.index(j) for j in self.names])
+            if len(self._order) >= 16:  # a sender keeps one order; never grow without bound
+                self._order.clear()
             self._order[message.names] = order
         return Frame(message.values[order], message.stamp, message.wrist)
 
