@@ -336,3 +336,24 @@ def test_durations_percentiles_in_bounded_memory() -> None:
     d.add(-1e-3)  # a negative latency (clock skew) lands in the first bin, min stays exact
     assert d.min == -1e-3 and d.percentile(0) == -1e-3
     assert math.isnan(Durations().percentile(50))
+
+
+def test_replay_speed_and_joint_filter(sdh8_mapping) -> None:
+    human = sdh8_mapping.master
+    rng = np.random.default_rng(8)
+    q = np.clip(human.origin + rng.normal(0, 0.05, (40, 23)), human.lower, human.upper)
+    rec = Recording(q=q, joint_names=human.joint_names, time=np.arange(40) * 0.01)
+    source = ReplaySource(rec, human, speed=2.0)
+    loop = TeleopLoop(
+        sdh8_mapping, source, rate=500.0, filter=OneEuro(min_cutoff=2.0), filter_on="joints"
+    )
+    commands = collect(loop)
+    stats = loop.run(duration=3.0, handle_signals=False)
+    assert stats.stopped_by == "source finished"
+    assert stats.elapsed == pytest.approx(0.39 / 2, abs=0.05)  # twice as fast
+    assert stats.frames + stats.dropped == 40
+    assert stats.filter_lag_ms > 0
+    setup = stats.to_json()["setup"]
+    assert setup["slave"] == "sdh8" and setup["filter"] == "OneEuro"
+    assert setup["filter_on"] == "joints" and setup["safety"]["stale_after"] == 0.25
+    assert all(np.all(c.q >= sdh8_mapping.slave.lower) for c in commands)

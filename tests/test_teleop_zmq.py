@@ -166,3 +166,46 @@ def test_zmq_errors() -> None:
             ZmqPublisher(first.endpoint, ["a"])
     finally:
         first.close()
+
+
+def test_wrist_in_glove_messages_drives_the_arm() -> None:
+    """Glove frames that carry the wrist pose move the arm without a separate pose source."""
+    import threading
+
+    import zmq
+
+    from retarget.arm import ArmFollower
+    from retarget.teleop.sources import SyntheticPoseSource
+
+    m = retarget.mapping("human", "sdh8")
+    human = m.master
+    publisher = zmq.Context.instance().socket(zmq.PUB)
+    publisher.setsockopt(zmq.LINGER, 0)
+    publisher.bind("tcp://127.0.0.1:*")
+    endpoint = publisher.getsockopt(zmq.LAST_ENDPOINT).decode()
+    done = threading.Event()
+    wrist = SyntheticPoseSource(radius=0.05, period=0.5)
+
+    def publish() -> None:
+        start = time.time()
+        while not done.is_set() and time.time() - start < 10:
+            now = time.time()
+            publisher.send(
+                encode_message(human.joint_names, human.origin, now, wrist=wrist.at(now - start))
+            )
+            time.sleep(0.002)
+
+    thread = threading.Thread(target=publish, daemon=True)
+    thread.start()
+    try:
+        follower = ArmFollower("ur5", m.slave, dt=0.01)
+        start = follower.q_arm
+        source = ZmqSource(endpoint, human.joint_names)
+        loop = TeleopLoop(m, source, rate=100.0, arm=follower)
+        stats = loop.run(duration=0.6, handle_signals=False)
+    finally:
+        done.set()
+        thread.join(timeout=5)
+        publisher.close()
+    assert stats.frames > 10 and stats.arm_steps > 10
+    assert np.abs(follower.q_arm - start).max() > 1e-4

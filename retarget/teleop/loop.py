@@ -148,6 +148,7 @@ class LoopStats:
     source: dict[str, int] = field(default_factory=dict)
     arm_steps: int = 0
     stopped_by: str = ""
+    setup: dict[str, Any] = field(default_factory=dict)
 
     @property
     def achieved_rate(self) -> float:
@@ -190,6 +191,7 @@ class LoopStats:
             "arm_steps": self.arm_steps,
             "source": dict(self.source),
             "stopped_by": self.stopped_by,
+            "setup": dict(self.setup),
         }
 
     def status_line(self, t: float, state: str) -> str:
@@ -294,6 +296,20 @@ class TeleopLoop:
         self._shift = np.asarray(sub.projection * sub.delta_star, dtype=float)
         self._stop = threading.Event()
         self.stats = LoopStats(rate=self.rate)
+        self.stats.setup = {
+            "master": self.master.name,
+            "slave": self.slave.name,
+            "method": mapping.method,
+            "source": source.name,
+            "pose_source": pose_source.name if pose_source is not None else None,
+            "arm": arm.arm.name if arm is not None else None,
+            "filter": type(filter).__name__ if filter is not None else None,
+            "filter_on": filter_on if filter is not None else None,
+            "safety": {
+                k: v for k, v in vars(self.config).items() if k != "safe_pose" or v is not None
+            },
+            "priority": priority,
+        }
         self._last_good: float | None = None
         self._last_pose: float | None = None
         self._wrist: FloatArray | None = None
