@@ -177,8 +177,11 @@ def _targets(speed: list[dict[str, Any]], peers: list[dict[str, Any]]) -> list[d
                 ours["median_us"] < dexi["median_us"]
                 and ours["error_mean_mm"] <= dexi["error_mean_mm"]
             )
-            measured = (f"ours {ours['median_us']:.0f} us, {ours['error_mean_mm']:.1f} mm; dexi-rs "
-                        f"{dexi['median_us']:.0f} us, {dexi['error_mean_mm']:.1f} mm")  # fmt: skip
+            measured = (
+                f"ours {ours['median_us']:.0f} us ({ours['median_us'] / dexi['median_us']:.2f}x), "
+                f"{ours['error_mean_mm']:.1f} mm ({ours['error_mean_mm'] / dexi['error_mean_mm']:.2f}x); "
+                f"dexi-rs {dexi['median_us']:.0f} us, {dexi['error_mean_mm']:.1f} mm"
+            )
         else:
             met, measured = (
                 None,
