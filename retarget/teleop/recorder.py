@@ -19,7 +19,6 @@ On close, statistics (a JSON object) can be saved beside the recording as ``FILE
 from __future__ import annotations
 
 import csv
-import io
 import json
 import os
 import queue
@@ -58,12 +57,9 @@ def stats_path(path: Path) -> Path:
     return path.with_name(path.name + ".stats.json")
 
 
-def _format_rows(times: FloatArray, q: FloatArray) -> bytes:
-    buffer = io.StringIO()
-    writer = csv.writer(buffer, lineterminator="\n")
-    for t, row in zip(times, q):
-        writer.writerow([repr(float(t)), *(repr(float(v)) for v in row)])
-    return buffer.getvalue().encode("utf-8")
+def _format_row(t: float, q: FloatArray) -> str:
+    """One CSV line (full float precision; numbers need no quoting)."""
+    return ",".join([repr(float(t)), *map(repr, np.asarray(q, dtype=float).tolist())]) + "\n"
 
 
 def _write_all(fd: int, data: bytes) -> None:
@@ -77,7 +73,9 @@ class ChunkedRecorder:
     """Append frames (time [s], joint values) to a CSV or NPZ recording in fsynced chunks.
 
     ``joint_names`` name the columns; ``clock`` [s] decides when ``chunk_seconds`` passed.
-    Use as a context manager or call :meth:`close`.
+    Use as a context manager or call :meth:`close`. Rows are formatted as they are appended
+    (a few microseconds each), so the writer thread only writes and fsyncs (which release the
+    GIL) and never holds up a real-time caller with a burst of formatting.
     """
 
     def __init__(
@@ -108,10 +106,9 @@ class ChunkedRecorder:
         header = format_csv(np.zeros((0, len(self.joint_names))), self.joint_names, np.zeros(0))
         _write_all(self._fd, header.encode("utf-8"))
         os.fsync(self._fd)
-        self._times: list[float] = []
-        self._rows: list[FloatArray] = []
+        self._lines: list[str] = []
         self._last_flush = clock()
-        self._queue: queue.Queue[tuple[FloatArray, FloatArray] | None] = queue.Queue()
+        self._queue: queue.Queue[tuple[bytes, int] | None] = queue.Queue()
         self._error: BaseException | None = None
         self._thread = threading.Thread(target=self._writer, name="retarget-recorder", daemon=True)
         self._thread.start()
@@ -125,9 +122,9 @@ class ChunkedRecorder:
             if item is None:
                 return
             try:
-                _write_all(self._fd, _format_rows(*item))
+                _write_all(self._fd, item[0])
                 os.fsync(self._fd)
-                self.rows_written += len(item[0])
+                self.rows_written += item[1]
                 self.chunks_written += 1
             except OSError as exc:  # reported by the next append/flush/close
                 self._error = exc
@@ -139,10 +136,14 @@ class ChunkedRecorder:
     def append(self, t: float, q: ArrayLike) -> None:
         """Add one frame: time ``t`` [s] and joint values ``q`` (n,)."""
         self._check()
-        self._times.append(float(t))
-        self._rows.append(np.array(q, dtype=float))
+        row = np.asarray(q, dtype=float)
+        if row.shape != (len(self.joint_names),):
+            raise RecordingError(
+                f"{self.csv_path}: a row needs {len(self.joint_names)} values, got {row.shape}"
+            )
+        self._lines.append(_format_row(t, row))
         if (
-            len(self._times) >= self.chunk_rows
+            len(self._lines) >= self.chunk_rows
             or self._clock() - self._last_flush >= self.chunk_seconds
         ):
             self.flush()
@@ -150,10 +151,10 @@ class ChunkedRecorder:
     def flush(self) -> None:
         """Hand the collected rows to the writer thread (written and fsynced there)."""
         self._last_flush = self._clock()
-        if not self._times:
+        if not self._lines:
             return
-        self._queue.put((np.array(self._times), np.array(self._rows)))
-        self._times, self._rows = [], []
+        self._queue.put(("".join(self._lines).encode("utf-8"), len(self._lines)))
+        self._lines = []
 
     def close(self, stats: dict[str, Any] | None = None) -> Path:
         """Flush, wait for the writer, finish the file (NPZ: convert the journal) and save
