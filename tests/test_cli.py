@@ -192,22 +192,14 @@ def test_calibrate_bad_poses_leaves_no_file(
     assert not (tmp_path / "c.json").exists()
 
 
-def test_demo_prints_a_row_per_hand(capsys: pytest.CaptureFixture[str]) -> None:
-    code, out, err = (
-        run(capsys, "demo", "--no-view")
-        if "--no-view" in _demo_help(capsys)
-        else run(capsys, "demo")
-    )
+def test_demo_prints_a_row_per_hand(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    html = tmp_path / "demo.html"
+    code, out, err = run(capsys, "demo", "--no-view", "--html", str(html))
     assert code == 0, err
     for name in ("sdh8", "sdh", "allegro", "dex3", "panda_hand"):
         assert f"\n{name} " in out
     assert "\nur5 " not in out  # arms are not hands
-
-
-def _demo_help(capsys: pytest.CaptureFixture[str]) -> str:
-    with pytest.raises(SystemExit):
-        main(["demo", "--help"])
-    return capsys.readouterr().out
+    assert html.is_file() and str(html) in out
 
 
 @pytest.mark.parametrize(
