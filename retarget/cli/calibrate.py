@@ -37,6 +37,10 @@ def register(subparsers: Any) -> None:
     p.add_argument("--source", help="live source (with --live)")
     p.add_argument("--layout", help="device layout of the source (cyberglove22, graspdb14)")
     p.add_argument("--glove-calibration", metavar="FILE", help="CyberGlove raw-to-angle file")
+    p.add_argument("--glove-bits", type=int, default=16, choices=(8, 16), help="serial mode")
+    p.add_argument(
+        "--glove-stream", action="store_true", help="serial glove streams (S) instead of polls (G)"
+    )
     p.add_argument("--countdown", type=int, default=3, help="seconds before each pose window")
     p.add_argument("--window", type=float, default=1.0, help="seconds of frames per pose")
     p.add_argument("--poses-output", metavar="FILE", help="where the captured poses go (CSV)")
@@ -85,7 +89,12 @@ def run(args: argparse.Namespace) -> int:
     from retarget.teleop.sources import open_source
 
     source = open_source(
-        args.source, hand, layout=args.layout, glove_calibration=args.glove_calibration
+        args.source,
+        hand,
+        layout=args.layout,
+        glove_calibration=args.glove_calibration,
+        bits=args.glove_bits,
+        stream=args.glove_stream,
     )
     interactive = args.wait or (sys.stdin.isatty() and not args.no_wait)
 

@@ -53,6 +53,9 @@ def register(subparsers: Any) -> None:
         "--glove-calibration", metavar="FILE", help="CyberGlove raw-to-angle file (JSON)"
     )
     p.add_argument("--glove-bits", type=int, default=16, choices=(8, 16), help="serial mode")
+    p.add_argument(
+        "--glove-stream", action="store_true", help="serial glove streams (S) instead of polls (G)"
+    )
     p.add_argument("--replay-speed", type=float, default=1.0, help="replay speed (0 = per tick)")
     p.add_argument("--rate", type=float, default=100.0, help="loop rate [Hz] (default 100)")
     p.add_argument("--duration", type=float, help="stop after this many seconds")
@@ -139,6 +142,7 @@ def run(args: argparse.Namespace) -> int:
         speed=args.replay_speed,
         max_bytes=args.max_bytes,
         bits=args.glove_bits,
+        stream=args.glove_stream,
     )
     pose_source = (
         open_pose_source(args.pose_source, args.replay_speed, args.max_bytes)

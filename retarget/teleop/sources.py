@@ -797,8 +797,10 @@ def open_source(
     max_bytes: int = MAX_BYTES,
     pose_only: bool = False,
     bits: int = 16,
+    stream: bool = False,
 ) -> Source:
-    """Build a source from its spec (see the module docstring)."""
+    """Build a source from its spec (see the module docstring). ``bits`` and ``stream``:
+    the serial glove's mode (8 or 16 bits per value; streaming instead of polling)."""
     from retarget.teleop.layouts import load_layout
 
     kind, _, rest = spec.partition(":")
@@ -826,7 +828,7 @@ def open_source(
                 "raw-to-angle points per sensor; format in retarget.teleop.cyberglove)"
             )
         calibration = load_glove_calibration(glove_calibration, lay.columns)
-        return CyberGloveSource(rest, calibration, lay.mapper(master), bits=bits)
+        return CyberGloveSource(rest, calibration, lay.mapper(master), bits=bits, stream=stream)
     raise SourceError(
         f"unknown source {spec!r}; sources: {', '.join(SOURCE_KINDS)} "
         "(e.g. replay:run.csv, zmq://127.0.0.1:5555, serial:/dev/ttyUSB0)"
