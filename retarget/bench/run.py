@@ -113,7 +113,8 @@ def _quality_inputs(stride: int) -> tuple[list[Any], list[str]]:
         time_s, angles = read_cyberglove(glove)
         mapped = cyberglove_to_human(human, angles, time_s)
         g = mapped.q[::stride]
-        inputs.append(QualityInput(f"CyberGlove GraspDB14 ({len(g)} frames)", "human", q=g))
+        label = f"CyberGlove GraspDB14 ({len(g)} frames, columns mapped by the bench, see notes)"
+        inputs.append(QualityInput(label, "human", q=g))
         notes.append(
             f"CyberGlove: {CYBERGLOVE_FILE} read from the shared data folder at bench time (not "
             "shipped); its 23 columns mapped onto the human model by "
