@@ -42,6 +42,8 @@ class Recording:
     time: FloatArray | None = None
     labels: tuple[str, ...] | None = None
     source: str = "<memory>"
+    truncated_bytes: int = 0
+    """Bytes of a cut-off last line that :func:`read_csv` dropped (a crash mid-write), or 0."""
 
     def __len__(self) -> int:
         return int(self.q.shape[0])
@@ -88,13 +90,22 @@ def read_csv(path: Path) -> Recording:
     """Read a CSV recording (see the module docstring for the layout)."""
     source = str(path)
     try:
-        with path.open(newline="", encoding="utf-8") as handle:
-            rows = list(csv.reader(handle))
+        raw = path.read_bytes()
     except FileNotFoundError:
         raise RecordingError(f"{source}: file not found") from None
+    except IsADirectoryError:
+        raise RecordingError(f"{source}: is a folder, not a CSV file") from None
+    try:
+        text = raw.decode("utf-8")
     except UnicodeDecodeError:
         raise RecordingError(f"{source}: not a text CSV file") from None
-    rows = [r for r in rows if r and any(cell.strip() for cell in r)]
+    rows = [r for r in csv.reader(io.StringIO(text, newline="")) if r and any(c.strip() for c in r)]
+    truncated = 0
+    if rows and len(rows) > 2 and text and not text.endswith("\n") and _cut_off(rows):
+        # A crash mid-write (e.g. kill -9 of a live recording) leaves a partial last line:
+        # drop it and say so, rather than refusing the whole file.
+        truncated = len(text) - (text.rfind("\n") + 1)
+        rows = rows[:-1]
     if not rows:
         raise RecordingError(f"{source}: empty file; expected a header row of joint names")
     header = [h.strip() for h in rows[0]]
@@ -132,7 +143,21 @@ def read_csv(path: Path) -> Recording:
         time=time,
         labels=tuple(labels) if has_pose else None,
         source=source,
+        truncated_bytes=truncated,
     )
+
+
+def _cut_off(rows: list[list[str]]) -> bool:
+    """True when the last row is shorter than the header or holds a partial number."""
+    last, width = rows[-1], len(rows[0])
+    if len(last) != width:
+        return True
+    try:
+        for cell in last:
+            float(cell)
+    except ValueError:
+        return "pose" not in rows[0]
+    return False
 
 
 def _check_time(time: FloatArray, source: str) -> None:

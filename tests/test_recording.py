@@ -102,3 +102,18 @@ def test_npz_without_required_arrays(tmp_path: Path) -> None:
     np.savez(path, values=np.zeros(3))
     with pytest.raises(RecordingError, match=r"needs arrays 'q' and 'joint_names'.*it has values"):
         read_recording(path)
+
+
+def test_a_cut_off_last_line_is_dropped_and_reported(tmp_path: Path, sdh8) -> None:  # type: ignore[no-untyped-def]
+    """A live recording killed mid-write ends in a partial line: it loads without it."""
+    path = tmp_path / "r.csv"
+    rows = [",".join(["time", *sdh8.joint_names])] + [
+        ",".join([f"{k * 0.01}"] + ["0.125"] * sdh8.n) for k in range(4)
+    ]
+    path.write_text("\n".join(rows) + "\n" + "0.04,0.1,0.")
+    rec = read_recording(path)
+    assert len(rec) == 4 and rec.truncated_bytes == len("0.04,0.1,0.")
+    # a complete file without a final newline keeps its last line
+    path.write_text("\n".join(rows))
+    rec = read_recording(path)
+    assert len(rec) == 4 and rec.truncated_bytes == 0

@@ -51,8 +51,8 @@ def test_truncated_last_line_is_dropped_and_reported(tmp_path: Path) -> None:
             recorder.append(k * 0.01, [1.0, 2.0, 3.0])
     data = path.read_bytes()
     path.write_bytes(data[:-7])  # cut inside the last row
-    with pytest.raises(RecordingError, match="line 11 has"):
-        read_recording(path)
+    plain = read_recording(path)  # the plain reader drops the cut-off line too, and says so
+    assert len(plain) == 9 and plain.truncated_bytes > 0
     recording, report = read_recording_tolerant(path)
     assert len(recording) == 9
     assert report.truncated and report.dropped_bytes > 0

@@ -115,6 +115,11 @@ def run(args: argparse.Namespace) -> int:
         result = m.map_keypoints(keypoints.keypoints)
     else:
         recording = read_recording(args.input)
+        if recording.truncated_bytes:
+            print(
+                f"note: {recording.source}: dropped a cut-off last line "
+                f"({recording.truncated_bytes} bytes; the recording was interrupted mid-write)"
+            )
         q = recording.for_hand(m.master)
         times, frames = recording.time, len(recording)
         start = time.perf_counter()

@@ -22,7 +22,6 @@ import csv
 import json
 import os
 import queue
-import tempfile
 import threading
 import time
 from collections.abc import Callable, Sequence
@@ -205,32 +204,23 @@ class RecoveryReport:
 
 def _read_csv_tolerant(path: Path, from_journal: bool) -> tuple[Recording, RecoveryReport]:
     try:
-        data = path.read_bytes()
+        text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise RecordingError(f"{path}: file not found") from None
-    keep = data
-    if data and not data.endswith(b"\n"):
-        keep = data[: data.rfind(b"\n") + 1]
-    truncated = len(keep) != len(data)
-    text = keep.decode("utf-8", errors="strict") if keep else ""
-    lines = text.splitlines()
-    if len(lines) == 1:  # header only: a recording stopped before its first chunk
-        names = next(csv.reader([lines[0]]))
+    except UnicodeDecodeError:
+        raise RecordingError(f"{path}: not a text CSV file") from None
+    lines = [line for line in text.splitlines(keepends=True) if line.strip()]
+    if len(lines) <= 2 and not (lines and text.endswith("\n") and len(lines) == 2):
+        # header only (stopped before its first chunk), or header + a cut-off first row
+        partial = len(lines) == 2
+        names = next(csv.reader([lines[0]])) if lines else []
         joints = tuple(n.strip() for n in names if n.strip() != "time")
-        report = RecoveryReport(truncated, len(data) - len(keep), from_journal, str(path))
+        dropped = len(lines[1]) if partial else 0
+        report = RecoveryReport(partial, dropped, from_journal, str(path))
         return Recording(np.zeros((0, len(joints))), joints, np.zeros(0), source=str(path)), report
-    with tempfile.TemporaryDirectory() as folder:
-        clean = Path(folder) / "recording.csv"
-        clean.write_text(text, encoding="utf-8")
-        try:
-            recording = read_csv(clean)
-        except RecordingError as exc:
-            raise RecordingError(str(exc).replace(str(clean), str(path))) from None
-    report = RecoveryReport(truncated, len(data) - len(keep), from_journal, str(path))
-    return (
-        Recording(recording.q, recording.joint_names, recording.time, recording.labels, str(path)),
-        report,
-    )
+    recording = read_csv(path)
+    truncated = recording.truncated_bytes
+    return recording, RecoveryReport(truncated > 0, truncated, from_journal, str(path))
 
 
 def read_recording_tolerant(path: str | Path) -> tuple[Recording, RecoveryReport]:
