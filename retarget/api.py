@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from retarget.errors import CalibrationError
+from retarget.errors import CalibrationError, MappingError
 from retarget.registry import RegistryArg, cached_hand, find_descriptor, hand_names, summarize
 
 if TYPE_CHECKING:
@@ -23,10 +23,14 @@ def list_hands(registry: RegistryArg = None) -> list[HandSummary]:
 def _calibration(calibration: Calibration | str | Path | None) -> Calibration | None:
     if calibration is None:
         return None
-    if isinstance(calibration, (str, Path)):
-        from retarget.calibration import load_calibration
+    from retarget.calibration import Calibration, load_calibration
 
+    if isinstance(calibration, (str, Path)):
         return load_calibration(calibration)
+    if not isinstance(calibration, Calibration):
+        raise CalibrationError(
+            f"calibration must be a Calibration or a calibration file path, got {calibration!r}"
+        )
     return calibration
 
 
@@ -73,6 +77,12 @@ def mapping(
                 f"{names[0]!r} -> {names[1]!r}"
             )
         hands = [h.with_calibration(cal) if h.name == cal.hand else h for h in hands]
+    for role, hand in zip(("master", "slave"), hands):
+        if hand.kind != "hand":
+            raise MappingError(
+                f"{hand.name!r} is an {hand.kind}, not a hand, and cannot be a {role}; an arm "
+                "carries a hand (retarget follow --arm ur5 --hand HAND)"
+            )
     cls = mapping_class(method)
     result: Mapping = cls(hands[0], hands[1], **options)
     return result

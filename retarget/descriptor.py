@@ -16,6 +16,7 @@ import sys
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any
 
 from retarget.errors import DescriptorError, choice_list, close_matches
@@ -256,7 +257,7 @@ def parse_descriptor(data: Mapping[str, Any], source: Path | None = None) -> Han
         if scale <= 0:
             raise _fail(hand, "fingertip.scale", f"must be > 0, got {scale}")
         fingertip = FingertipSpec(
-            map=correspondence,
+            map=MappingProxyType(correspondence),
             scale=scale,
             rotation_rpy=_triple(
                 hand, "fingertip.rotation_rpy", table.get("rotation_rpy", [0.0, 0.0, 0.0])
@@ -276,21 +277,22 @@ def parse_descriptor(data: Mapping[str, Any], source: Path | None = None) -> Han
         if value <= 0:
             raise _fail(hand, f"velocity_limits.{joint}", f"must be > 0, got {value}")
     root = data.get("root_link")
+    frozen = MappingProxyType  # cached hands share descriptors: hand out read-only tables
     return HandDescriptor(
         name=name,
         urdf=_string(hand, "urdf", data["urdf"]),
-        joints=joints,
+        joints=frozen(joints),
         description=str(data.get("description", "")),
         root_link=_string(hand, "root_link", root) if root is not None else None,
         side=_choice(hand, "side", data.get("side", "right"), SIDES),
         kind=_choice(hand, "kind", data.get("kind", "hand"), KINDS),
-        origin=origin,
+        origin=frozen(origin),
         delta=_delta(hand, data.get("delta", {}), folder),
         palm=palm,
-        fingertips=fingertips,
+        fingertips=frozen(fingertips),
         fingertip=fingertip,
         mount=mount,
-        velocity_limits=velocity,
+        velocity_limits=frozen(velocity),
         source=source,
     )
 
@@ -301,6 +303,8 @@ def load_descriptor(path: Path) -> HandDescriptor:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError as exc:
         raise DescriptorError(f"descriptor file not found: {path}") from exc
+    except (OSError, UnicodeDecodeError) as exc:
+        raise DescriptorError(f"descriptor {path}: cannot be read as TOML text: {exc}") from None
     except tomllib.TOMLDecodeError as exc:
         raise DescriptorError(f"descriptor {path}: not valid TOML: {exc}") from exc
     return parse_descriptor(data, source=path)

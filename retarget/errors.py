@@ -42,6 +42,10 @@ class XmlImportError(RetargetError):
     """A hand-model XML file in the paper authors' format is malformed."""
 
 
+class OutputError(RetargetError):
+    """An output file cannot be written (folder missing, not writable, a folder, or an input)."""
+
+
 class MappingError(RetargetError):
     """A mapping cannot be built for this master / slave pair (unknown method, missing table)."""
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from functools import cached_property
+from types import MappingProxyType
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -151,9 +152,9 @@ class Hand:
             velocity[self.joint_names.index(joint)] = value
         self.velocity_limits = _readonly(velocity)
         self.palm_frame: str | None = descriptor.palm.name if descriptor.palm else None
-        self.fingertip_frames: Mapping[str, str] = {
-            key: spec.name for key, spec in descriptor.fingertips.items()
-        }
+        self.fingertip_frames: Mapping[str, str] = MappingProxyType(
+            {key: spec.name for key, spec in descriptor.fingertips.items()}
+        )
         for frame in self.frame_names:
             if not model.existFrame(frame):
                 frames = [f.name for f in model.frames]
@@ -282,6 +283,8 @@ class Hand:
     # ----------------------------------------------------------------- arrays
     def check_frames(self, q: ArrayLike, what: str = "joint values") -> FloatArray:
         """``q`` as (n,) or (T, n) floats, finite; raises :class:`InputError` naming the hand."""
+        if np.iscomplexobj(q):
+            raise InputError(f"{self.name} {what}: complex values; give real numbers")
         arr = np.asarray(q, dtype=float)
         if arr.ndim not in (1, 2) or arr.shape[-1] != self.n:
             raise InputError(

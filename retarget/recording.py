@@ -23,7 +23,7 @@ from typing import TYPE_CHECKING, TextIO
 import numpy as np
 from numpy.typing import NDArray
 
-from retarget.errors import RecordingError, choice_list
+from retarget.errors import OutputError, RecordingError, choice_list
 
 if TYPE_CHECKING:
     from retarget.hand import Hand
@@ -96,7 +96,7 @@ def read_csv(path: Path) -> Recording:
     except IsADirectoryError:
         raise RecordingError(f"{source}: is a folder, not a CSV file") from None
     try:
-        text = raw.decode("utf-8")
+        text = raw.decode("utf-8-sig")
     except UnicodeDecodeError:
         raise RecordingError(f"{source}: not a text CSV file") from None
     rows = [r for r in csv.reader(io.StringIO(text, newline="")) if r and any(c.strip() for c in r)]
@@ -174,7 +174,10 @@ def read_npz(path: Path) -> Recording:
     """Read an NPZ recording with arrays ``q``, ``joint_names`` and optional ``time``."""
     source = str(path)
     try:
-        with np.load(path, allow_pickle=False) as archive:
+        loaded = np.load(path, allow_pickle=False)
+        if not isinstance(loaded, np.lib.npyio.NpzFile):
+            raise RecordingError(f"{source}: a .npy array, not an .npz archive of named arrays")
+        with loaded as archive:
             keys = set(archive.files)
             if not {"q", "joint_names"} <= keys:
                 raise RecordingError(
@@ -186,7 +189,7 @@ def read_npz(path: Path) -> Recording:
             time = np.asarray(archive["time"], dtype=float) if "time" in keys else None
     except FileNotFoundError:
         raise RecordingError(f"{source}: file not found") from None
-    except (ValueError, OSError) as exc:
+    except (ValueError, OSError, EOFError) as exc:
         if isinstance(exc, RecordingError):
             raise
         raise RecordingError(f"{source}: not a readable NPZ file: {exc}") from None
@@ -194,6 +197,11 @@ def read_npz(path: Path) -> Recording:
         raise RecordingError(
             f"{source}: 'q' must be (T, {len(names)}) to match 'joint_names', got {q.shape}"
         )
+    if len(set(names)) != len(names):
+        dupes = sorted({n for n in names if names.count(n) > 1})
+        raise RecordingError(f"{source}: 'joint_names' names joints twice: {', '.join(dupes)}")
+    if q.shape[0] == 0:
+        raise RecordingError(f"{source}: no frames ('q' has 0 rows)")
     if time is not None:
         if time.shape != (q.shape[0],):
             raise RecordingError(f"{source}: 'time' must be ({q.shape[0]},), got {time.shape}")
@@ -216,19 +224,66 @@ def read_recording(path: str | Path) -> Recording:
 
 
 @contextmanager
-def atomic_path(path: Path) -> Iterator[Path]:
+def atomic_path(path: Path, make_parents: bool = False) -> Iterator[Path]:
     """Yield a temporary path beside ``path``; on success it replaces ``path``, on error it is
-    removed, so no partial output file is ever left behind."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix, dir=path.parent)
+    removed, so no partial output file is ever left behind.
+
+    The finished file gets the usual permissions (0666 less the umask). A missing parent folder
+    is an :class:`~retarget.errors.OutputError` unless ``make_parents`` (registry folders); so are
+    a target that is a folder and any operating-system refusal (permissions, read-only places).
+    """
+    path = Path(path)
+    if not make_parents or path.parent.is_dir():
+        check_writable(path)
+    else:
+        if path.parent.exists():
+            raise OutputError(f"{path}: {path.parent} is not a folder")
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise OutputError(
+                f"{path}: cannot create the folder {path.parent}: {exc.strerror}"
+            ) from None
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix, dir=path.parent)
+    except OSError as exc:
+        raise OutputError(f"{path}: cannot write here: {exc.strerror}") from None
     os.close(fd)
     tmp_path = Path(tmp)
     try:
-        yield tmp_path
-        os.replace(tmp_path, path)
+        try:
+            yield tmp_path
+            umask = os.umask(0)
+            os.umask(umask)
+            os.chmod(tmp_path, 0o666 & ~umask)
+            os.replace(tmp_path, path)
+        except OSError as exc:
+            raise OutputError(f"{path}: cannot write: {exc.strerror or exc}") from None
     finally:
         if tmp_path.exists():
             tmp_path.unlink()
+
+
+def check_writable(path: str | Path) -> None:
+    """Raise :class:`~retarget.errors.OutputError` unless a file could be written at ``path``
+    (checked before long work, so that it does not end in a refusal)."""
+    path = Path(path)
+    if path.is_dir():
+        raise OutputError(f"{path}: is a folder; give a file path")
+    if not path.parent.is_dir():
+        raise OutputError(f"{path}: the folder {path.parent} does not exist")
+    if not os.access(path.parent, os.W_OK):
+        raise OutputError(f"{path}: the folder {path.parent} is not writable")
+
+
+def refuse_overwriting(output: str | Path, *inputs: str | Path | None) -> None:
+    """Raise :class:`~retarget.errors.OutputError` when ``output`` is one of the ``inputs``."""
+    target = Path(output).resolve()
+    for item in inputs:
+        if item is not None and Path(item).resolve() == target:
+            raise OutputError(
+                f"{output}: the output would overwrite the input {item}; choose another output path"
+            )
 
 
 def format_csv(

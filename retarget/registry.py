@@ -40,11 +40,24 @@ def _as_paths(registry: RegistryArg) -> list[Path]:
     return [Path(p) for p in registry]
 
 
+def _check_folders(folders: list[Path], where: str) -> None:
+    for folder in folders:
+        if folder.exists() and not folder.is_dir():
+            raise RegistryError(
+                f"{where} {folder}: is a file, not a folder of hand descriptors (*.toml)"
+            )
+
+
 def registry_folders(registry: RegistryArg = None) -> list[Path]:
-    """Every folder searched for descriptors, in precedence order (see the module docstring)."""
+    """Every folder searched for descriptors, in precedence order (see the module docstring).
+
+    A given folder that is a file is an error; one that does not exist (yet) holds no hands.
+    """
     folders = _as_paths(registry)
-    env = os.environ.get("RETARGET_REGISTRY", "")
-    folders += [Path(p) for p in env.split(os.pathsep) if p]
+    _check_folders(folders, "--registry")
+    env = [Path(p) for p in os.environ.get("RETARGET_REGISTRY", "").split(os.pathsep) if p]
+    _check_folders(env, "RETARGET_REGISTRY folder")
+    folders += env
     folders.append(user_registry_dir())
     folders.append(robots_dir())
     unique: list[Path] = []
@@ -69,7 +82,8 @@ def descriptor_paths(registry: RegistryArg = None) -> dict[str, Path]:
         if not folder.is_dir():
             continue
         for path in sorted(folder.glob("*.toml")):
-            found.setdefault(path.stem, path)
+            if path.is_file():
+                found.setdefault(path.stem, path)
     return found
 
 
@@ -81,11 +95,15 @@ def hand_names(registry: RegistryArg = None) -> list[str]:
 def find_descriptor(name: str, registry: RegistryArg = None) -> HandDescriptor:
     """The descriptor registered as ``name``; :class:`UnknownHandError` suggests close names."""
     paths = descriptor_paths(registry)
+    if not isinstance(name, str):
+        raise UnknownHandError(f"a hand name must be a string, got {name!r}")
     if name not in paths:
+        missing = [str(f) for f in _as_paths(registry) if not f.exists()]
+        note = f"; registry folders that do not exist: {', '.join(missing)}" if missing else ""
         raise UnknownHandError(
             f"unknown hand {name!r}{close_matches(name, paths)}; registered hands: "
             f"{choice_list(sorted(paths))} (add one with: retarget add PATH.urdf --name NAME "
-            "--tag JOINT=TAG ...)"
+            f"--tag JOINT=TAG ...){note}"
         )
     descriptor = load_descriptor(paths[name])
     if descriptor.name != name:
@@ -196,7 +214,7 @@ def add_robot(
     descriptor = parse_descriptor(data, source=path)
     Hand(descriptor)  # full validation against the URDF before writing
     text = descriptor_to_toml(descriptor)
-    with atomic_path(path) as tmp:
+    with atomic_path(path, make_parents=True) as tmp:
         tmp.write_text(text, encoding="utf-8")
     clear_cache()
     return path

@@ -79,11 +79,13 @@ def scale_from_extremes(t_min: FloatArray, t_max: FloatArray) -> FloatArray:
 def delta_from_poses(poses: ArrayLike, origin: ArrayLike, projection: ArrayLike) -> FloatArray:
     """delta (3,) from calibration poses (P, N): the extremes of their unscaled projections.
 
-    ``origin`` (N,) is the hand's origin pose and ``projection`` its matrix ``A`` (N, 3).
+    ``origin`` (N,) is the hand's origin pose and ``projection`` its matrix ``A`` (N, 3). As
+    for the limits, the origin (t = 0) is counted in: with the paper's protocol the origin is
+    one of the poses and this changes nothing; otherwise |max| + |min| is still the range.
     """
     q = np.atleast_2d(np.asarray(poses, dtype=float))
     t = (q - np.asarray(origin, dtype=float)) @ np.asarray(projection, dtype=float)
-    return scale_from_extremes(t.min(axis=0), t.max(axis=0))
+    return scale_from_extremes(np.minimum(t.min(axis=0), 0.0), np.maximum(t.max(axis=0), 0.0))
 
 
 def limit_extremes(

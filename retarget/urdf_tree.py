@@ -147,16 +147,26 @@ def _depth_first(robot: ET.Element, root: str) -> list[ET.Element]:
         if parent is not None:
             children.setdefault(parent.get("link", ""), []).append(joint)
     order: list[ET.Element] = []
+    seen = {root}
 
-    def visit(link: str) -> None:
-        for joint in sorted(children.get(link, []), key=lambda j: j.get("name", "")):
-            if joint.get("type") in MOVING_TYPES:
-                order.append(joint)
-            child = joint.find("child")
-            if child is not None:
-                visit(child.get("link", ""))
+    def sorted_children(link: str) -> list[ET.Element]:
+        return sorted(children.get(link, []), key=lambda j: j.get("name", ""))
 
-    visit(root)
+    # Iterative pre-order (a deep or cyclic URDF must not exhaust Python's recursion).
+    stack = list(reversed(sorted_children(root)))
+    while stack:
+        joint = stack.pop()
+        if joint.get("type") in MOVING_TYPES:
+            order.append(joint)
+        child = joint.find("child")
+        link = child.get("link", "") if child is not None else ""
+        if link in seen:
+            raise DescriptorError(
+                f"URDF joint {joint.get('name')!r} leads back to link {link!r}: the links form "
+                "a cycle or a link has two parents; a URDF must be a tree"
+            )
+        seen.add(link)
+        stack.extend(reversed(sorted_children(link)))
     return order
 
 
@@ -214,7 +224,10 @@ def process_urdf(descriptor: HandDescriptor, extra_frames: Iterable[FrameSpec] =
         robot.extend(_frame_joint(spec))
         links.add(spec.name)
     root = descriptor.root_link or _root_of(robot)
-    moving = _depth_first(robot, root)
+    try:
+        moving = _depth_first(robot, root)
+    except DescriptorError as exc:
+        raise DescriptorError(f"hand {descriptor.name!r}: field 'urdf': {path}: {exc}") from None
     mimic = []
     for joint in moving:
         element = joint.find("mimic")

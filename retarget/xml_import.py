@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 import re
+import tempfile
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
@@ -84,6 +85,8 @@ def parse_xml(path: str | Path) -> XmlHand:
         root = ET.parse(path).getroot()
     except FileNotFoundError:
         raise XmlImportError(f"{source}: file not found") from None
+    except OSError as exc:
+        raise XmlImportError(f"{source}: cannot read: {exc.strerror}") from None
     except ET.ParseError as exc:
         raise XmlImportError(f"{source}: not valid XML: {exc}") from None
     if root.tag != "hand":
@@ -138,22 +141,24 @@ def _safe_name(text: str) -> str:
 
 
 def _joints_only_urdf(name: str, joints: list[str], lower: list[float], upper: list[float]) -> str:
-    # A serial chain keeps the XML's joint order (Pinocchio sorts sibling joints by name).
-    lines = [f'<robot name="{name}">', '  <link name="base_link"/>']
+    """A URDF of revolute joints in a serial chain (which keeps the XML's joint order: Pinocchio
+    sorts sibling joints by name), no geometry; names are escaped by ElementTree."""
+    robot = ET.Element("robot", {"name": name})
+    ET.SubElement(robot, "link", {"name": "base_link"})
     parent = "base_link"
-    for j, lo, hi in zip(joints, lower, upper):
-        lines += [
-            f'  <link name="{j}_link"/>',
-            f'  <joint name="{j}" type="revolute">',
-            f'    <parent link="{parent}"/>',
-            f'    <child link="{j}_link"/>',
-            '    <axis xyz="0 0 1"/>',
-            f'    <limit lower="{lo!r}" upper="{hi!r}" effort="1" velocity="1"/>',
-            "  </joint>",
-        ]
-        parent = f"{j}_link"
-    lines.append("</robot>")
-    return "\n".join(lines) + "\n"
+    for joint, lo, hi in zip(joints, lower, upper):
+        child = f"{joint}_link"
+        ET.SubElement(robot, "link", {"name": child})
+        element = ET.SubElement(robot, "joint", {"name": joint, "type": "revolute"})
+        ET.SubElement(element, "parent", {"link": parent})
+        ET.SubElement(element, "child", {"link": child})
+        ET.SubElement(element, "axis", {"xyz": "0 0 1"})
+        ET.SubElement(
+            element, "limit", {"lower": repr(lo), "upper": repr(hi), "effort": "1", "velocity": "1"}
+        )
+        parent = child
+    ET.indent(robot)
+    return ET.tostring(robot, encoding="unicode") + "\n"
 
 
 def import_xml(
@@ -182,7 +187,6 @@ def import_xml(
     scale = math.pi / 180.0 if degrees else 1.0
     tags = tags_from_xml(model, source)
     folder = writable_folder(registry)
-    folder.mkdir(parents=True, exist_ok=True)
     urdf_text = None
     if urdf is not None:
         urdf_path = Path(urdf).expanduser().resolve()
@@ -223,28 +227,33 @@ def import_xml(
             raise XmlImportError(f"{source}: Joint_Minima > Joint_Maxima for joints {bad}")
         urdf_path = folder / f"{hand_name}.urdf"
         urdf_text = _joints_only_urdf(hand_name, joints, lower, upper)
+    if len(set(joints)) != len(joints):
+        dupes = sorted({j for j in joints if joints.count(j) > 1})
+        raise XmlImportError(f"{source}: Joint_Names names joints twice: {', '.join(dupes)}")
     data = {
         "name": hand_name,
         "description": f"imported from {Path(xml).name}"
         + (" (joints only, limits from the XML)" if urdf is None else ""),
-        "urdf": str(urdf_path),
+        # a generated URDF sits beside the descriptor (relative), a given one is absolute
+        "urdf": f"{hand_name}.urdf" if urdf_text is not None else str(urdf_path),
         "side": "none",
         "joints": dict(zip(joints, tags)),
         "origin": {joints[k]: v * scale for k, v in model.origin.items()},
         "delta": {"from": "limits"},
     }
     path = folder / f"{hand_name}.toml"
+    # Validate against the URDF in a scratch folder first, so a failed import (even with
+    # --force) leaves an existing hand of that name untouched.
+    with tempfile.TemporaryDirectory() as scratch:
+        probe = Path(scratch) / path.name
+        if urdf_text is not None:
+            (Path(scratch) / f"{hand_name}.urdf").write_text(urdf_text, encoding="utf-8")
+        Hand(parse_descriptor(data, source=probe))
     descriptor = parse_descriptor(data, source=path)
     if urdf_text is not None:
-        with atomic_path(urdf_path) as tmp:
+        with atomic_path(urdf_path, make_parents=True) as tmp:
             tmp.write_text(urdf_text, encoding="utf-8")
-    try:
-        Hand(descriptor)
-    except Exception:
-        if urdf_text is not None:
-            urdf_path.unlink(missing_ok=True)
-        raise
-    with atomic_path(path) as tmp:
+    with atomic_path(path, make_parents=True) as tmp:
         tmp.write_text(descriptor_to_toml(descriptor), encoding="utf-8")
     return path
 

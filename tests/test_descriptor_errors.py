@@ -37,7 +37,10 @@ def _sdh8_text(**replace: str) -> str:
     text = (robots_dir() / "sdh8.toml").read_text()
     text = text.replace('name = "sdh8"', 'name = "broken"')
     text = text.replace('urdf = "retarget:sdh8.urdf"', f'urdf = "{urdf_dir() / "sdh8.urdf"}"')
-    text = text.replace('poses = "sdh8_calibration_poses.csv"', f'poses = "{robots_dir() / "sdh8_calibration_poses.csv"}"')
+    text = text.replace(
+        'poses = "sdh8_calibration_poses.csv"',
+        f'poses = "{robots_dir() / "sdh8_calibration_poses.csv"}"',
+    )
     for old, new in replace.items():
         assert old in text, old
         text = text.replace(old, new)
@@ -132,7 +135,10 @@ def test_invalid_toml(tmp_path: Path) -> None:
 def test_mimic_joint_must_not_be_tagged(tmp_path: Path) -> None:
     text = (robots_dir() / "sdh.toml").read_text().replace('name = "sdh"', 'name = "broken"')
     text = text.replace('urdf = "retarget:sdh.urdf"', f'urdf = "{urdf_dir() / "sdh.urdf"}"')
-    text = text.replace('poses = "sdh_calibration_poses.csv"', f'poses = "{robots_dir() / "sdh_calibration_poses.csv"}"')
+    text = text.replace(
+        'poses = "sdh_calibration_poses.csv"',
+        f'poses = "{robots_dir() / "sdh_calibration_poses.csv"}"',
+    )
     text = text.replace("[joints]", '[joints]\nf2_ad = "spread"', 1)
     with pytest.raises(
         DescriptorError,

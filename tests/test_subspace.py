@@ -61,14 +61,27 @@ def test_unknown_tag_names_the_valid_ones() -> None:
 
 
 def test_delta_from_poses_matches_paper_formula() -> None:
+    """With the origin among the poses (the paper's protocol: curl_min is the origin),
+    range = |max| + |min| of the projected poses, delta = 1 / range."""
     a = projection_matrix(PAPER_TAGS)
-    origin = np.zeros(8)
+    origin = np.full(8, 0.05)
     poses = np.array(
-        [[0.2, 0.1, 0.5, 0.2, 0.1, 0.5, 0.2, 0.1], [-0.4, 0.9, -0.1, -0.4, 0.9, -0.1, -0.4, 0.9]]
+        [
+            origin,
+            [0.2, 0.1, 0.5, 0.2, 0.1, 0.5, 0.2, 0.1],
+            [-0.4, 0.9, -0.1, -0.4, 0.9, -0.1, -0.4, 0.9],
+        ]
     )
     t = (poses - origin) @ a
     expected = 1 / (np.abs(t.max(0)) + np.abs(t.min(0)))
     np.testing.assert_allclose(delta_from_poses(poses, origin, a), expected)
+
+
+def test_delta_from_poses_counts_the_origin_in() -> None:
+    """Poses all on one side of the origin: the range still runs from the origin (t = 0)."""
+    a = projection_matrix(["size"])
+    delta = delta_from_poses([[0.2], [0.5]], [0.0], a)
+    assert delta[1] == 1 / 0.5
 
 
 def test_delta_is_zero_for_zero_range() -> None:

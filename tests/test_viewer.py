@@ -428,6 +428,9 @@ def test_demo_without_display_writes_the_html(
 
 def test_demo_no_view_html_path(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "sub" / "demo.html"
+    code, _, err = run(capsys, "demo", "--no-view", "--html", str(out))
+    assert code == 2 and "the folder" in err and "does not exist" in err  # no silent mkdir
+    out.parent.mkdir()
     code, stdout, err = run(capsys, "demo", "--no-view", "--html", str(out), "--view-hand", "dex3")
     assert code == 0, err
     assert "viewer (--no-view): human -> dex3" in stdout and out.is_file()

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 from typing import Any
 
 from retarget.calibration import POSE_NAMES
@@ -70,6 +71,7 @@ def run(args: argparse.Namespace) -> int:
     from retarget.api import load_hand
     from retarget.calibration import calibrate, save_calibration
     from retarget.errors import CalibrationError
+    from retarget.recording import check_writable, refuse_overwriting
 
     if args.live == bool(args.poses):
         raise CalibrationError(
@@ -77,6 +79,10 @@ def run(args: argparse.Namespace) -> int:
         )
     if args.live and not args.source:
         raise CalibrationError("--live needs --source SOURCE (e.g. synthetic, zmq://HOST:PORT)")
+    if Path(args.output).suffix.lower() != ".json":
+        raise CalibrationError(f"{args.output}: a calibration file is JSON; name it *.json")
+    refuse_overwriting(args.output, args.poses)
+    check_writable(args.output)
     hand = load_hand(args.hand, args.registry)
     if not args.live:
         calibration = calibrate(hand, args.poses)

@@ -104,7 +104,14 @@ def run(args: argparse.Namespace) -> int:
     from retarget.arm import ArmFollower, load_frame_calibration
     from retarget.errors import InputError, RecordingError
     from retarget.poses import read_poses
-    from retarget.recording import FORMATS, Recording, atomic_path, write_recording
+    from retarget.recording import (
+        FORMATS,
+        Recording,
+        atomic_path,
+        check_writable,
+        refuse_overwriting,
+        write_recording,
+    )
 
     output = Path(args.output)
     if output.suffix.lower() not in FORMATS:
@@ -115,6 +122,12 @@ def run(args: argparse.Namespace) -> int:
     errors_path = Path(args.errors) if args.errors else None
     if errors_path is not None and errors_path.suffix.lower() != ".csv":
         raise RecordingError(f"{errors_path}: --errors writes .csv, got {errors_path.suffix!r}")
+    for path in (output, errors_path):
+        if path is not None:
+            check_writable(path)
+            refuse_overwriting(path, args.input, args.glove, args.calibration)
+    if errors_path is not None:
+        refuse_overwriting(errors_path, output)
     if not (args.scale > 0 and np.isfinite(args.scale)):
         raise InputError(f"--scale must be a positive number, got {args.scale}")
     hand = None if args.hand.lower() == "none" else args.hand

@@ -179,6 +179,8 @@ def _pairs(items: list[str], option: str) -> dict[str, str]:
         key, sep, value = item.partition("=")
         if not sep or not key or not value:
             raise RegistryError(f"{option} {item!r}: expected KEY=VALUE")
+        if key.strip() in out:
+            raise RegistryError(f"{option} {key.strip()} is given twice; give each once")
         out[key.strip()] = value.strip()
     return out
 

@@ -53,6 +53,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except RetargetError as exc:
         print(f"retarget {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except OSError as exc:  # a file the OS refused that no module turned into a RetargetError
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"retarget {args.command}: error: {where}{exc.strerror or exc}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print(f"retarget {args.command}: interrupted", file=sys.stderr)
         return 130

@@ -67,7 +67,14 @@ def run(args: argparse.Namespace) -> int:
     """Map the recording and write the output atomically."""
     from retarget.api import mapping
     from retarget.errors import MappingError, RecordingError
-    from retarget.recording import FORMATS, Recording, read_recording, write_recording
+    from retarget.recording import (
+        FORMATS,
+        Recording,
+        check_writable,
+        read_recording,
+        refuse_overwriting,
+        write_recording,
+    )
 
     output = Path(args.output)
     if output.suffix.lower() not in FORMATS:
@@ -95,6 +102,8 @@ def run(args: argparse.Namespace) -> int:
             f"--input-kind keypoints needs --method fingertip (the {args.method} method maps "
             "joint values; keypoints carry fingertip positions)"
         )
+    refuse_overwriting(output, args.input, args.calibration, getattr(args, "table", None))
+    check_writable(output)
     m = mapping(
         args.master,
         args.slave,

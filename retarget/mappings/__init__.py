@@ -18,9 +18,9 @@ METHODS: dict[str, str] = {
 
 def mapping_class(method: str) -> type:
     """The :class:`~retarget.mappings.base.Mapping` subclass implementing ``method``."""
-    if method not in METHODS:
+    if not isinstance(method, str) or method not in METHODS:
         raise MappingError(
-            f"unknown method {method!r}{close_matches(method, METHODS)}; methods: "
+            f"unknown method {method!r}{close_matches(str(method), METHODS)}; methods: "
             f"{', '.join(METHODS)}"
         )
     module, _, name = METHODS[method].partition(":")

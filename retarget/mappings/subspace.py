@@ -69,6 +69,10 @@ class SubspaceMapping(Mapping):
     def _frames(self, q_master: ArrayLike) -> FloatArray:
         arr = q_master if type(q_master) is np.ndarray else np.asarray(q_master, dtype=float)
         if arr.dtype != np.float64:
+            if arr.dtype.kind == "c":
+                raise InputError(
+                    f"{self.master.name} joint values: complex values; give real numbers"
+                )
             arr = arr.astype(float)
         if arr.ndim not in (1, 2) or arr.shape[-1] != self._n:
             raise InputError(
