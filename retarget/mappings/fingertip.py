@@ -4,11 +4,13 @@ are, relative to the palm, scaled, then solve the robot's joints with mink.
 Per frame: human fingertip positions in the human hand frame (from the master hand's forward
 kinematics of its joint values, or from 21 MediaPipe keypoints, :mod:`retarget.keypoints`) ->
 ``p_robot = scale * R_human_robot @ p_human`` -> targets in the MuJoCo world frame
-(``T_world_palm`` composed with the palm-frame target) -> :class:`FingertipIK`: a position-only
-mink FrameTask per mapped fingertip, a PostureTask toward the slave's origin, ConfigurationLimit,
-mimic joints held by an equality constraint, a few QP steps (solver daqp) warm-started from the
-previous frame. Unreachable targets give the closest reachable pose; the per-frame residual (the
-largest fingertip distance to its target, metres) is reported in ``MappingResult.residual``.
+(``T_world_palm`` composed with the palm-frame target) -> :class:`FingertipIK`: mink tasks
+and limits of :mod:`retarget.mappings.fingertip_task` (all fingertip positions stacked in one
+task with Huber weights, a posture pull toward the slave's origin, joint box limits with a
+per-step trust region, mimic joints and palm-moving joints eliminated), a few QP steps (daqp)
+warm-started from the previous frame. Unreachable targets give the closest reachable pose (in
+the Huber sense, with the posture as tie-breaker); the per-frame residual (the largest fingertip
+distance to its target, metres) is reported in ``MappingResult.residual``.
 
 Every shipped hand's palm frame follows one convention (origin at the wrist / palm base, +z
 toward the middle finger, +y toward the thumb on a right hand and away from it on a left hand,
@@ -36,6 +38,7 @@ if TYPE_CHECKING:
     from retarget.hand import Hand
 
 DEFAULT_SCALE = 1.5
+DEFAULT_FADE = 0.02  # [m]: fingertip error at which the posture pull is full (no huber_delta)
 _LIMIT_SLACK = 1e-6  # [rad or m]: limit overshoot of the QP solution that is not a clamp
 
 
@@ -66,15 +69,41 @@ class FingertipIK:
     positions [m], one row per key. The solver keeps its configuration between calls (warm
     start); :meth:`reset` returns it to the hand's origin.
 
-    Options: ``max_iterations`` QP steps per frame (each one mink ``solve_ik`` + integration),
-    stopping early once every fingertip is within ``tolerance`` [m] of its target, a step
-    moves no joint by more than ``step_tolerance`` [rad or m], or a step leaves the largest
-    fingertip error above ``stall_ratio`` times the previous one ``stall_steps`` times in a row
-    (an unreachable target's closest pose reached); ``position_cost`` [cost]/[m] of
-    the fingertip tasks, ``posture_cost`` [cost]/[rad] of the pull toward the origin,
-    ``damping`` the Levenberg-Marquardt damping of the QP, ``lm_damping`` the fingertip tasks'
-    error-scaled damping (steadies the steps toward unreachable targets), ``solver`` the
-    qpsolvers backend.
+    Each step is one quadratic program built from mink tasks and a mink limit
+    (:mod:`retarget.mappings.fingertip_task`): a
+    :class:`~retarget.mappings.fingertip_task.FingertipTask` stacking every fingertip's
+    position error and Jacobian, a
+    :class:`~retarget.mappings.fingertip_task.JointRegularizationTask` toward the origin (and
+    optionally the previous frame's solution), and a
+    :class:`~retarget.mappings.fingertip_task.JointBoxLimit`; mimic followers and frozen joints
+    are eliminated (:class:`~retarget.mappings.fingertip_task.CoupledConfiguration`). With
+    ``qp="direct"`` (default, solver daqp) the QP ``mink.solve_ik`` would build is assembled
+    into preallocated arrays and handed to daqp directly
+    (:class:`~retarget.mappings.fingertip_task.DirectQP`, the same step); ``qp="mink"`` (or any
+    other ``solver``) calls ``mink.solve_ik`` with the qpsolvers backend ``solver``.
+
+    Options: ``max_iterations`` QP steps per frame (``start_iterations`` for the first frame
+    after a reset, which starts from the origin), stopping early once every fingertip is
+    within ``tolerance`` [m] of its target, a step moves no joint by more than
+    ``step_tolerance`` [rad or m], or a step lowers the sum of the fingertip distances by less
+    than ``1 - stall_ratio`` of it ``stall_steps`` times in a row (no progress: an unreachable
+    target's closest pose is near; ``stall_ratio=1`` turns this off);
+    ``max_step`` [rad or m]: no joint moves more than that in one step (a trust region that
+    keeps linearisation steps honest near singular poses, and bounds the jump between frames
+    to ``max_step * max_iterations``; None for none);
+    ``position_cost`` [cost]/[m] of the fingertip rows; ``huber_delta`` [m]: fingertips
+    farther than that from their targets are weighted as by a Huber loss (linear in the
+    distance beyond it, as in dex-retargeting: an unreachable fingertip does not drag the
+    others, and the mean fingertip distance is what gets minimised; None for plain least
+    squares); ``posture_cost`` [cost]/[rad] of the pull toward the origin, a tie-breaker
+    between poses that fit about equally (the same target gives the same pose whatever came
+    before): its squared cost is scaled by ``r / huber_delta`` for the largest fingertip
+    distance ``r`` below ``huber_delta`` (reachable targets are met exactly) and by
+    ``huber_delta / r`` above it (as the fingertip weights are); ``smoothing_cost``
+    [cost]/[rad] of a pull toward the previous frame's solution (off by default);
+    ``damping`` the Levenberg-Marquardt damping of the QP, ``lm_damping`` the fingertip task's
+    error-scaled damping (steadies the steps toward unreachable targets); ``solver`` the
+    qpsolvers backend, ``qp`` ``"direct"`` or ``"mink"``.
     Joint limits give the problem local minima (a thumb driven into a limit from the wrong
     side): with ``restarts`` > 0 a frame still more than ``restart_threshold`` [m] off after
     its steps is solved again from up to that many other starts (the mid-range pose, then
@@ -89,20 +118,34 @@ class FingertipIK:
         hand: Hand,
         keys: Sequence[str] | None = None,
         *,
-        max_iterations: int = 20,
+        max_iterations: int = 5,
+        start_iterations: int = 50,
         tolerance: float = 1e-4,
         step_tolerance: float = 1e-5,
         position_cost: float = 1.0,
-        posture_cost: float = 1e-4,
+        huber_delta: float | None = 0.02,
+        posture_cost: float = 5e-3,
+        smoothing_cost: float = 0.0,
         damping: float = 1e-6,
-        lm_damping: float = 1.0,
+        lm_damping: float = 0.1,
         solver: str = "daqp",
+        qp: str = "direct",
+        max_step: float | None = 0.1,
         stall_ratio: float = 0.99,
         stall_steps: int = 1,
         restarts: int = 0,
         restart_threshold: float = 1e-3,
     ) -> None:
         import mink
+
+        from retarget.mappings.fingertip_task import (
+            CoupledConfiguration,
+            Coupling,
+            DirectQP,
+            FingertipTask,
+            JointBoxLimit,
+            JointRegularizationTask,
+        )
 
         self._mink = mink
         self.hand = hand
@@ -121,10 +164,16 @@ class FingertipIK:
         if max_iterations < 1:
             raise MappingError(f"max_iterations must be >= 1, got {max_iterations}")
         self.max_iterations = int(max_iterations)
+        self.start_iterations = max(int(start_iterations), self.max_iterations)
         self.tolerance = float(tolerance)
         self.step_tolerance = float(step_tolerance)
         self.damping = float(damping)
         self.solver = solver
+        if qp not in ("direct", "mink"):
+            raise MappingError(f"qp must be 'direct' or 'mink', got {qp!r}")
+        if qp == "direct" and solver != "daqp":
+            qp = "mink"  # another qpsolvers backend: through mink.solve_ik
+        self.qp = qp
         self.stall_ratio = float(stall_ratio)
         self.stall_steps = int(stall_steps)
         self.restarts = int(restarts)
@@ -135,39 +184,51 @@ class FingertipIK:
             *rng.uniform(hand.lower, hand.upper, size=(max(self.restarts - 1, 0), hand.n)),
         ]
         self._origin_qpos = twin.qpos(hand.origin)
-        self.configuration = mink.Configuration(model, self._origin_qpos.copy())
-        self._tip_bodies = np.array([twin.body(f) for f in frames], dtype=int)
-        self.tasks = [
-            mink.FrameTask(
-                f, "body", position_cost=position_cost, orientation_cost=0.0, lm_damping=lm_damping
-            )
-            for f in frames
-        ]
-        posture = mink.PostureTask(model, cost=posture_cost)
-        posture.set_target(self._origin_qpos)
-        self._all_tasks = [*self.tasks, posture]
-        self.limits = [mink.ConfigurationLimit(model)]
-        constraints: list[Any] = []
-        if model.neq > 0:
-            constraints.append(mink.EqualityConstraintTask(model, cost=1.0))
-        frozen = twin.ancestor_dofs(kin.palm_frame)
-        self._frozen_qpos = np.array(
+        frozen = np.array(
             [
                 int(model.jnt_qposadr[j])
                 for j in range(model.njnt)
-                if int(model.jnt_dofadr[j]) in frozen
+                if int(model.jnt_dofadr[j]) in set(twin.ancestor_dofs(kin.palm_frame))
             ],
             dtype=int,
         )
-        if frozen:
-            constraints.append(mink.DofFreezingTask(model, dof_indices=frozen))
-        self.constraints = constraints or None
+        self._frozen_qpos = frozen
+        self.coupling = coupling = Coupling(
+            model,
+            followers=twin.mimic_qpos,
+            leaders=twin.actuated_qpos[twin.mimic_leader],
+            gains=twin.mimic_gain,
+            offsets=twin.mimic_offset,
+            frozen=frozen,
+            frozen_values=self._origin_qpos[frozen],
+        )
+        self.configuration = CoupledConfiguration(model, coupling, self._origin_qpos)
+        self._tip_bodies = np.array([twin.body(f) for f in frames], dtype=int)
+        self.task = FingertipTask(
+            self._tip_bodies,
+            coupling,
+            cost=position_cost,
+            lm_damping=lm_damping,
+            huber_delta=huber_delta,
+        )
+        self.regularization = JointRegularizationTask(
+            coupling,
+            self._origin_qpos,
+            posture_cost=posture_cost,
+            smoothing_cost=smoothing_cost,
+            fade_distance=huber_delta if huber_delta is not None else DEFAULT_FADE,
+        )
+        self._tasks = [self.task, self.regularization]
+        self.limits = [JointBoxLimit(coupling, max_step=max_step)]
+        self._direct = DirectQP(self.task, self.regularization, self.limits[0], self.damping)
         data = self.configuration.data
         palm = twin.body(kin.palm_frame)
         self._R_world_palm = data.xmat[palm].reshape(3, 3).copy()
         self._p_world_palm = data.xpos[palm].copy()
-        self._targets = np.zeros((len(self.keys), 3))
-        self._wxyz_xyz = np.zeros(7)
+        self._targets = self.task.targets
+        self._fresh = True  # no previous frame to smooth toward
+        self._smoothing = smoothing_cost > 0
+        self._actuated = twin.actuated_qpos
         self.iterations = 0
 
     @property
@@ -178,14 +239,15 @@ class FingertipIK:
         return T
 
     def reset(self, q: ArrayLike | None = None) -> None:
-        """Restart from the hand's origin (or from actuated joint values ``q``)."""
+        """Restart from the hand's origin (or from actuated joint values ``q``, clipped to the
+        limits, mimic followers from their leaders, palm-moving joints at the origin)."""
         qpos = self._origin_qpos.copy()
         if q is not None:
             self.twin.qpos(
                 np.clip(np.asarray(q, dtype=float), self.hand.lower, self.hand.upper), qpos
             )
-            qpos[self._frozen_qpos] = self._origin_qpos[self._frozen_qpos]
         self.configuration.update(qpos)
+        self._fresh = True
 
     def q(self) -> FloatArray:
         """The current actuated joint values (n,)."""
@@ -193,76 +255,96 @@ class FingertipIK:
 
     def tip_errors(self) -> FloatArray:
         """Distance of every fingertip to its current target [m], (k,)."""
-        diff = self.configuration.data.xpos[self._tip_bodies] - self._targets
-        return np.sqrt(np.einsum("ij,ij->i", diff, diff))
-
-    def _set_targets(self) -> None:
-        # Position-only: each target takes the fingertip's current orientation, so the frame
-        # task's error is exactly the position error and its minimum the Euclidean closest pose.
-        quat = self.configuration.data.xquat
-        buffer = self._wxyz_xyz
-        for task, body, target in zip(self.tasks, self._tip_bodies, self._targets):
-            buffer[:4] = quat[body]
-            buffer[4:] = target
-            task.set_target(self._mink.SE3(wxyz_xyz=buffer))
+        self.task.compute_error(self.configuration)
+        return self.task.distances.copy()
 
     def solve(self, targets_palm: ArrayLike) -> tuple[FloatArray, float]:
         """Solve one frame: ``targets_palm`` (k, 3) [m] in the palm frame, rows in :attr:`keys`
         order. Returns (actuated q (n,), residual [m] = the largest fingertip error)."""
         targets = np.asarray(targets_palm, dtype=float)
-        if targets.shape != (len(self.keys), 3) or not np.all(np.isfinite(targets)):
+        if targets.shape != (len(self.keys), 3) or not np.isfinite(targets).all():
             raise InputError(
                 f"{self.hand.name} fingertip targets: expected finite values of shape "
                 f"({len(self.keys)}, 3) for {', '.join(self.keys)}, got shape {targets.shape}"
             )
+        return self.solve_checked(targets)
+
+    def solve_checked(self, targets: FloatArray) -> tuple[FloatArray, float]:
+        """:meth:`solve` without the input check (``targets`` finite, (k, 3), float)."""
         np.matmul(targets, self._R_world_palm.T, out=self._targets)
         self._targets += self._p_world_palm
-        error, iterations = self._iterate()
+        data = self.configuration.data
+        fresh = self._fresh
+        if self._smoothing or fresh:
+            self.regularization.set_reference(None if fresh else data.qpos)
+        self._fresh = False
+        error, iterations = self._iterate(self.start_iterations if fresh else self.max_iterations)
         if error > self.restart_threshold and self.restarts:
-            best_qpos, best_error = self.configuration.data.qpos.copy(), error
+            best_qpos, best_error = data.qpos.copy(), error
             for start in self._starts[: self.restarts]:
                 self.reset(start)
-                error, more = self._iterate()
+                self._fresh = False
+                error, more = self._iterate(self.start_iterations)
                 iterations += more
                 if error < best_error:
-                    best_qpos, best_error = self.configuration.data.qpos.copy(), error
+                    best_qpos, best_error = data.qpos.copy(), error
                 if best_error <= self.restart_threshold:
                     break
             self.configuration.update(best_qpos)
             error = best_error
         self.iterations = iterations
-        return self.q(), error
+        return data.qpos[self._actuated], error
 
-    def _iterate(self) -> tuple[float, int]:
-        """QP steps from the current configuration toward the current targets; returns
-        (largest fingertip error [m], steps taken)."""
-        mink, configuration = self._mink, self.configuration
-        error = float(self.tip_errors().max())
+    def _step(self) -> FloatArray | None:
+        """One QP step at the current configuration, or None when the QP has no solution;
+        the fingertip task's distances are those before the step."""
+        if self.qp == "direct":
+            return self._direct.step(self.configuration)
+        mink = self._mink
+        self.task.compute_error(self.configuration)
+        self.regularization.fade(self.task.distances.tolist())
+        try:
+            return mink.solve_ik(
+                self.configuration,
+                self._tasks,
+                1.0,
+                self.solver,
+                damping=self.damping,
+                limits=self.limits,
+            )
+        except mink.NoSolutionFound:
+            return None
+
+    def _iterate(self, limit: int) -> tuple[float, int]:
+        """Up to ``limit`` QP steps from the current configuration toward the current targets;
+        returns (largest fingertip error [m], steps taken)."""
+        configuration, distances = self.configuration, self.task.distances
+        error = math.inf
         iterations = stalled = 0
-        while iterations < self.max_iterations and error > self.tolerance:
-            self._set_targets()
-            try:
-                velocity = mink.solve_ik(
-                    configuration,
-                    self._all_tasks,
-                    1.0,
-                    self.solver,
-                    damping=self.damping,
-                    limits=self.limits,
-                    constraints=self.constraints,
-                )
-            except mink.NoSolutionFound:
+        while iterations < limit:
+            velocity = self._step()
+            if iterations == 0:
+                start = distances.tolist()  # the errors at the start of the frame
+                error, total = max(start), sum(start)
+                if error <= self.tolerance:
+                    break  # already there: the step is not taken
+            if velocity is None:
                 break
-            if not np.all(np.isfinite(velocity)):
+            step = float(np.abs(velocity).max())
+            if not math.isfinite(step):
                 break
             configuration.integrate_inplace(velocity, 1.0)
             iterations += 1
-            previous, error = error, float(self.tip_errors().max())
-            # no progress either way (an overshooting step that raises the error is not a stall)
+            self.task.compute_error(configuration)
+            now = distances.tolist()
+            error, previous, total = max(now), total, sum(now)
+            if error <= self.tolerance or step < self.step_tolerance:
+                break
+            # no progress either way (an overshooting step that raises it is not a stall)
             stalled = (
-                stalled + 1 if abs(previous - error) < (1 - self.stall_ratio) * previous else 0
+                stalled + 1 if abs(previous - total) < (1 - self.stall_ratio) * previous else 0
             )
-            if stalled >= self.stall_steps or np.abs(velocity).max() < self.step_tolerance:
+            if stalled >= self.stall_steps:
                 break
         return error, iterations
 
@@ -378,6 +460,7 @@ class FingertipMapping(Mapping):
             rotation = rotation @ np.diag([1.0, -1.0, 1.0])
         self.R_human_robot = rotation
         self._gain = self.scale * rotation
+        self._gain_T = self._gain.T.copy()
         self._master_kin = kinematics(master)
         try:
             self.ik = FingertipIK(slave, self.tips, **ik_options)
@@ -397,23 +480,27 @@ class FingertipMapping(Mapping):
         """Map human fingertip positions (k, 3) or (T, k, 3) [m, human hand frame, rows in
         :attr:`fingers` order]; residual per frame in metres."""
         tips = np.asarray(human_tips, dtype=float)
-        if tips.ndim not in (2, 3) or tips.shape[-2:] != (len(self.fingers), 3):
+        k = len(self.fingers)
+        if tips.ndim not in (2, 3) or tips.shape[-2:] != (k, 3):
             raise InputError(
-                f"human fingertips: expected ({len(self.fingers)}, 3) or (T, "
-                f"{len(self.fingers)}, 3) for {', '.join(self.fingers)}, got shape {tips.shape}"
+                f"human fingertips: expected ({k}, 3) or (T, {k}, 3) for "
+                f"{', '.join(self.fingers)}, got shape {tips.shape}"
             )
-        if not np.all(np.isfinite(tips)):
+        if not np.isfinite(tips).all():
             raise InputError("human fingertips: non-finite value (NaN or Inf)")
-        q, residual = self.ik.solve_many(self.targets(tips).reshape(-1, len(self.fingers), 3))
-        # the QP keeps joints within limits up to its own tolerance: only count real clamps
         lower, upper = self.slave.lower, self.slave.upper
+        if tips.ndim == 2:
+            # the IK's configuration is clipped to the twin's joint ranges, the hand's limits
+            q1, res = self.ik.solve_checked(tips @ self._gain_T)
+            q1 = np.minimum(np.maximum(q1, lower), upper)
+            return MappingResult(q=q1, clamped=0, clamped_frames=0, residual=np.array([res]))
+        q, residual = self.ik.solve_many(self.targets(tips))
+        # the QP keeps joints within limits up to its own tolerance: only count real clamps
         slight = ((q < lower) & (q >= lower - _LIMIT_SLACK)) | (
             (q > upper) & (q <= upper + _LIMIT_SLACK)
         )
         q[slight] = np.clip(q, lower, upper)[slight]
         q, clamped, frames = clamp_counts(q, lower, upper)
-        if tips.ndim == 2:
-            return MappingResult(q=q[0], clamped=clamped, clamped_frames=frames, residual=residual)
         return MappingResult(q=q, clamped=clamped, clamped_frames=frames, residual=residual)
 
     def map(self, q_master: ArrayLike) -> MappingResult:

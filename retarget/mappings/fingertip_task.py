@@ -1,0 +1,518 @@
+"""The mink pieces of the fingertip IK: one stacked task for all fingertips, a joint
+regularisation task, a joint box limit and a configuration that keeps coupled joints exact.
+
+mink's generic path builds one :class:`mink.FrameTask` per fingertip (a 6-D SE(3) error, its
+log Jacobian, a vstack per task), checks every limit through ``mj_differentiatePos`` and
+holds mimic joints with MuJoCo equality constraints (``mj_makeConstraint`` on every update).
+For position-only fingertip targets on a hand whose joints are all hinges or slides
+(``qpos`` and the tangent space coincide), the same quadratic program is assembled here from
+preallocated arrays:
+
+- :class:`FingertipTask`: the k fingertip positions stacked in one 3k-row task, error
+  ``e = p(q) - p_target`` in the MuJoCo world frame [m], Jacobian from ``mujoco.mj_jacBody``
+  (translational rows only), an optional Huber weighting of each fingertip (least squares
+  within ``huber_delta`` of its target, linear beyond, so one unreachable fingertip does not
+  drag the others: iteratively reweighted least squares).
+- :class:`JointRegularizationTask`: ``cost * (q - q_ref)`` over the independent joints, where
+  ``q_ref`` blends the hand's origin (posture cost) and the previous frame's solution
+  (smoothing cost), its weight faded by the fingertip distances (:meth:`~JointRegularizationTask.fade`).
+- :class:`JointBoxLimit`: ``lower <= q + dq <= upper`` (and ``|dq| <= max_step``) as constant
+  rows ``G`` and a right-hand side ``h`` updated in place; a mimic follower's range becomes
+  rows on its leader.
+- :class:`CoupledConfiguration`: a :class:`mink.Configuration` whose ``update`` sets mimic
+  followers from their leaders (``q_f = gain * q_l + offset``), holds frozen joints (those that
+  move the palm itself) at fixed values and clips to the joint limits, then runs only
+  ``mj_kinematics`` + ``mj_comPos`` (what frame positions and Jacobians need).
+
+Coupled joints are eliminated rather than constrained: the tasks' Jacobians are taken with
+respect to the independent joints (a follower's column is folded into its leader's with the
+chain rule, frozen and follower columns are zero), so ``mink.solve_ik`` needs no equality
+constraints and a follower's own step is overwritten by the exact coupling in ``update``.
+
+:class:`DirectQP` assembles exactly the QP ``mink.solve_ik`` builds from these pieces
+(``H = W^T W + (damping + mu) I``, ``c = -W^T e``, ``G dq <= h``) into preallocated arrays and
+solves it with daqp (simple bounds for the joint box), skipping the per-call list stacking
+and the qpsolvers problem and solution objects: the same step at about half the cost.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import mink
+import mujoco
+import numpy as np
+from mink.limits.limit import Constraint
+from numpy.typing import ArrayLike, NDArray
+
+from retarget.errors import MappingError
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int_]
+
+
+class Coupling:
+    """Which joints of a MuJoCo model are independent, mimic followers, or frozen.
+
+    All indices are ``qpos`` = DOF addresses (hinge and slide joints only). ``followers[i]``
+    follows ``leaders[i]`` as ``q_f = gains[i] * q_l + offsets[i]``; ``frozen`` joints are
+    held at ``frozen_values``. ``fold`` (nv, nv) maps a Jacobian with respect to every joint to
+    one with respect to the independent joints: ``J_independent = J @ fold``.
+    """
+
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        followers: ArrayLike = (),
+        leaders: ArrayLike = (),
+        gains: ArrayLike = (),
+        offsets: ArrayLike = (),
+        frozen: ArrayLike = (),
+        frozen_values: ArrayLike = (),
+    ) -> None:
+        types = set(int(t) for t in model.jnt_type)
+        allowed = {int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE)}
+        if model.nq != model.nv or not types <= allowed:
+            raise MappingError(
+                "fingertip IK: the MuJoCo model must have hinge and slide joints only "
+                f"(nq == nv), got nq={model.nq}, nv={model.nv}, joint types {sorted(types)}"
+            )
+        nv = int(model.nv)
+        self.nv = nv
+        self.followers: IntArray = np.asarray(followers, dtype=int).reshape(-1)
+        self.leaders: IntArray = np.asarray(leaders, dtype=int).reshape(-1)
+        self.gains: FloatArray = np.asarray(gains, dtype=float).reshape(-1)
+        self.offsets: FloatArray = np.asarray(offsets, dtype=float).reshape(-1)
+        self.frozen: IntArray = np.asarray(frozen, dtype=int).reshape(-1)
+        self.frozen_values: FloatArray = np.asarray(frozen_values, dtype=float).reshape(-1)
+        if (
+            not (self.followers.size == self.leaders.size == self.gains.size == self.offsets.size)
+            or self.frozen.size != self.frozen_values.size
+        ):
+            raise MappingError("fingertip IK: coupling arrays of different lengths")
+        dependent = set(self.followers.tolist()) | set(self.frozen.tolist())
+        if dependent & set(self.leaders.tolist()):
+            raise MappingError("fingertip IK: a mimic leader is itself coupled or frozen")
+        self.independent: IntArray = np.array(
+            [i for i in range(nv) if i not in dependent], dtype=int
+        )
+        fold = np.eye(nv)
+        fold[self.frozen, self.frozen] = 0.0
+        fold[self.followers, self.followers] = 0.0
+        fold[self.followers, self.leaders] += self.gains
+        self.fold: FloatArray = fold
+        self.lower: FloatArray = np.array(model.jnt_range[:, 0], dtype=float)
+        self.upper: FloatArray = np.array(model.jnt_range[:, 1], dtype=float)
+        unlimited = ~np.asarray(model.jnt_limited, dtype=bool)
+        self.lower[unlimited] = -np.inf
+        self.upper[unlimited] = np.inf
+        # jnt i has qpos address jnt_qposadr[i]: reorder the ranges by address
+        address = np.asarray(model.jnt_qposadr, dtype=int)
+        self.lower[address] = self.lower.copy()
+        self.upper[address] = self.upper.copy()
+
+    def apply(self, qpos: FloatArray) -> None:
+        """In place: clip to the limits, then set followers and frozen joints."""
+        np.minimum(qpos, self.upper, out=qpos)
+        np.maximum(qpos, self.lower, out=qpos)
+        if self.followers.size:
+            qpos[self.followers] = np.clip(
+                qpos[self.leaders] * self.gains + self.offsets,
+                self.lower[self.followers],
+                self.upper[self.followers],
+            )
+        if self.frozen.size:
+            qpos[self.frozen] = self.frozen_values
+
+
+class CoupledConfiguration(mink.Configuration):
+    """A mink configuration that keeps mimic followers and frozen joints exact.
+
+    ``update`` (and so ``integrate_inplace``) clips ``qpos`` to the joint limits, applies the
+    :class:`Coupling` and runs ``mj_kinematics`` + ``mj_comPos``; MuJoCo's own equality
+    constraints are not built (the coupling is exact instead). Configurations are therefore
+    always within limits, so :meth:`check_limits` only checks when asked to raise.
+    """
+
+    def __init__(self, model: mujoco.MjModel, coupling: Coupling, q: ArrayLike) -> None:
+        self.coupling = coupling
+        super().__init__(model, np.array(q, dtype=float))
+
+    def update(self, q: np.ndarray | None = None) -> None:
+        """Set ``qpos`` (optional), make it consistent, and run forward kinematics."""
+        data = self.data
+        qpos = data.qpos
+        if q is not None:
+            qpos[:] = q
+        self.coupling.apply(qpos)
+        mujoco.mj_kinematics(self.model, data)
+        mujoco.mj_comPos(self.model, data)
+
+    def integrate_inplace(self, velocity: np.ndarray, dt: float) -> None:
+        """``qpos += velocity * dt`` (hinge and slide joints), then :meth:`update`."""
+        qpos = self.data.qpos
+        qpos += velocity * dt
+        self.update()
+
+    def check_limits(self, tol: float = 1e-6, safety_break: bool = True) -> None:
+        """``update`` clips to the limits, so there is nothing to warn about; with
+        ``safety_break`` mink's own check runs."""
+        if safety_break:
+            super().check_limits(tol, safety_break)
+
+
+class FingertipTask(mink.Task):
+    """Positions of k bodies (the fingertips) toward targets, stacked in one 3k-row task.
+
+    Error ``e = p(q) - p_target`` [m], world frame, rows ``3i:3i+3`` for body ``i``;
+    Jacobian ``de/dq`` (3k, nv) with respect to the independent joints (``coupling.fold``).
+    ``cost`` [cost]/[m] weights every row; with ``huber_delta`` [m] a fingertip farther than
+    that from its target is weighted by ``sqrt(huber_delta / distance)`` (the Gauss-Newton
+    weights of a Huber loss on the distance); ``lm_damping`` as in mink (the weighted error's
+    squared norm times it, added to the QP's diagonal).
+    """
+
+    def __init__(
+        self,
+        bodies: ArrayLike,
+        coupling: Coupling,
+        cost: float = 1.0,
+        lm_damping: float = 0.0,
+        huber_delta: float | None = None,
+    ) -> None:
+        ids = np.asarray(bodies, dtype=int).reshape(-1)
+        k = int(ids.size)
+        super().__init__(cost=np.full(3 * k, float(cost)), gain=1.0, lm_damping=lm_damping)
+        if huber_delta is not None and not huber_delta > 0:
+            raise MappingError(f"huber_delta must be > 0 [m] or None, got {huber_delta!r}")
+        self.k = k
+        self.bodies: IntArray = ids
+        self._body_list = [int(b) for b in self.bodies]
+        self.coupling = coupling
+        self.huber_delta = huber_delta
+        nv = coupling.nv
+        self.targets: FloatArray = np.zeros((k, 3))
+        self.distances: FloatArray = np.zeros(k)
+        self._error = np.zeros(3 * k)
+        self._error3 = self._error.reshape(k, 3)
+        #: the last computed error (3k,) and Jacobian (3k, nv) (buffers, overwritten)
+        self.error: FloatArray = self._error
+        self._square = np.zeros((k, 3))
+        self._raw = np.zeros((3 * k, nv))
+        self._raw_rows = [self._raw[3 * i : 3 * i + 3] for i in range(k)]
+        self._folded = not np.array_equal(coupling.fold, np.eye(nv))
+        self._jacobian = np.zeros((3 * k, nv)) if self._folded else self._raw
+        self.jacobian: FloatArray = self._jacobian
+        self._weighted_jacobian = np.zeros((3 * k, nv))
+        self._weighted_error = np.zeros(3 * k)
+        self._factor = np.ones(k)
+        self._row_scale = np.ones(k)
+        self._row_scale2 = self._row_scale[:, None]
+        self._row_scale3 = self._row_scale[:, None, None]
+        self._jacobian3 = self._jacobian.reshape(k, 3, nv)
+        self._weighted_jacobian3 = self._weighted_jacobian.reshape(k, 3, nv)
+        self._weighted_error3 = self._weighted_error.reshape(k, 3)
+        self._bound: tuple[object, FloatArray] | None = None  # (data, data.xpos view)
+
+    def set_targets(self, targets: ArrayLike) -> None:
+        """Target positions (k, 3) [m] in the MuJoCo world frame."""
+        self.targets[:] = targets
+
+    def _xpos(self, configuration: mink.Configuration) -> FloatArray:
+        data = configuration.data
+        bound = self._bound
+        if bound is None or bound[0] is not data:
+            bound = self._bound = (data, data.xpos)
+        return bound[1]
+
+    def compute_error(self, configuration: mink.Configuration) -> np.ndarray:
+        """``p(q) - p_target`` (3k,) [m]; also updates :attr:`distances` (k,) [m]. The
+        returned array is the task's buffer (overwritten by the next call)."""
+        e3, d, square = self._error3, self.distances, self._square
+        np.subtract(self._xpos(configuration).take(self.bodies, axis=0), self.targets, out=e3)
+        np.multiply(e3, e3, out=square)
+        np.add.reduce(square, axis=1, out=d)
+        np.sqrt(d, out=d)
+        return self._error
+
+    def compute_jacobian(self, configuration: mink.Configuration) -> np.ndarray:
+        """``de/dq`` (3k, nv) with respect to the independent joints (translational rows of
+        ``mj_jacBody``, world frame, folded by the coupling). The task's buffer."""
+        model, data = configuration.model, configuration.data
+        for row, body in zip(self._raw_rows, self._body_list):
+            mujoco.mj_jacBody(model, data, row, None, body)
+        if self._folded:
+            np.matmul(self._raw, self.coupling.fold, out=self._jacobian)
+        return self._jacobian
+
+    def row_factors(self) -> FloatArray:
+        """Per-fingertip weights (k,) at the current :attr:`distances` (before ``cost``): 1,
+        or ``sqrt(huber_delta / distance)`` for fingertips beyond ``huber_delta``."""
+        f = self._factor
+        if self.huber_delta is None:
+            return f
+        np.maximum(self.distances, self.huber_delta, out=f)
+        np.divide(self.huber_delta, f, out=f)
+        np.sqrt(f, out=f)
+        return f
+
+    def compute_qp_residual(
+        self, configuration: mink.Configuration
+    ) -> tuple[np.ndarray, np.ndarray, float]:
+        """(weighted Jacobian (3k, nv), weighted error (3k,), LM term) for mink's QP: rows of
+        fingertip i times ``cost * factor_i``, error times ``-gain`` too (the task's buffers)."""
+        self.compute_error(configuration)
+        self.compute_jacobian(configuration)
+        w = self._row_scale
+        np.multiply(self.row_factors(), float(self.cost[0]), out=w)
+        np.multiply(self._jacobian3, self._row_scale3, out=self._weighted_jacobian3)
+        we = self._weighted_error
+        np.multiply(self._error3, self._row_scale2, out=self._weighted_error3)
+        if self.gain != 1.0:
+            we *= self.gain
+        np.negative(we, out=we)
+        mu = self.lm_damping * float(we @ we) if self.lm_damping else 0.0
+        return self._weighted_jacobian, we, mu
+
+    def compute_qp_objective(self, configuration: mink.Configuration) -> mink.Objective:
+        """(H, c) of this task alone (mink uses :meth:`compute_qp_residual`)."""
+        wj, we, mu = self.compute_qp_residual(configuration)
+        H = wj.T @ wj
+        H.flat[:: H.shape[0] + 1] += mu
+        return mink.Objective(H, -(we @ wj))
+
+
+class JointRegularizationTask(mink.Task):
+    """``cost * (q - q_ref)`` over the independent joints: a pull toward a reference posture.
+
+    :meth:`set_reference` blends the hand's posture target (weight ``posture_cost``) and the
+    previous frame's solution (``smoothing_cost``): ``posture^2 |q - q0|^2 + smoothing^2
+    |q - q_prev|^2`` equals ``(posture^2 + smoothing^2) |q - q_ref|^2`` plus a constant.
+    Costs in [cost]/[rad] (or /[m] for slide joints).
+    """
+
+    def __init__(
+        self,
+        coupling: Coupling,
+        posture: ArrayLike,
+        posture_cost: float = 1e-4,
+        smoothing_cost: float = 0.0,
+        fade_distance: float | None = None,
+    ) -> None:
+        if posture_cost < 0 or smoothing_cost < 0:
+            raise MappingError(
+                f"posture_cost and smoothing_cost must be >= 0, got {posture_cost!r}, "
+                f"{smoothing_cost!r}"
+            )
+        index = coupling.independent
+        total = float(np.hypot(posture_cost, smoothing_cost))
+        super().__init__(cost=np.full(index.size, total), gain=1.0, lm_damping=0.0)
+        self.coupling = coupling
+        self.index = index
+        self.posture: FloatArray = np.array(posture, dtype=float)[index]
+        self.posture_cost = float(posture_cost)
+        self.smoothing_cost = float(smoothing_cost)
+        self._share = smoothing_cost**2 / total**2 if total > 0 else 0.0
+        self.reference: FloatArray = self.posture.copy()
+        self._all = bool(np.array_equal(index, np.arange(coupling.nv)))
+        self._jacobian = np.zeros((index.size, coupling.nv))
+        self._jacobian[np.arange(index.size), index] = 1.0
+        self._error = np.zeros(index.size)
+        self._weighted_jacobian = self._jacobian * total
+        self._total = total
+        self.fade_distance = fade_distance
+        #: factor in [0, 1] on the squared costs (set by :meth:`fade`)
+        self.scale = 1.0
+        self._weighted_error = np.zeros(index.size)
+
+    @property
+    def weight(self) -> float:
+        """The current squared cost per joint (the QP's diagonal term): ``cost^2 * scale``."""
+        return self._total * self._total * self.scale if self.index.size else 0.0
+
+    def fade(self, distances: Sequence[float]) -> None:
+        """Set :attr:`scale` from the fingertip distances [m]: ``min(1, max / fade_distance)``
+        (1 without a ``fade_distance``), so the pull vanishes as reachable targets are met."""
+        if self.fade_distance is not None:
+            ratio = max(distances) / self.fade_distance
+            self.scale = ratio if ratio <= 1.0 else 1.0 / ratio
+
+    def set_reference(self, previous: ArrayLike | None) -> None:
+        """Reference = the posture, blended with ``previous`` (qpos (nv,)) by the costs."""
+        if previous is None or self._share == 0.0:
+            self.reference[:] = self.posture
+            return
+        prev = np.asarray(previous, dtype=float)[self.index]
+        np.multiply(prev, self._share, out=self.reference)
+        self.reference += (1.0 - self._share) * self.posture
+
+    def compute_error(self, configuration: mink.Configuration) -> np.ndarray:
+        """``q - q_ref`` over the independent joints (the task's buffer)."""
+        qpos = configuration.data.qpos
+        np.subtract(qpos if self._all else qpos[self.index], self.reference, out=self._error)
+        return self._error
+
+    def compute_jacobian(self, configuration: mink.Configuration) -> np.ndarray:
+        """Constant selection rows (independent joints, nv)."""
+        return self._jacobian
+
+    def compute_qp_residual(
+        self, configuration: mink.Configuration
+    ) -> tuple[np.ndarray, np.ndarray, float]:
+        """(weighted Jacobian, weighted error, 0) with the costs times ``sqrt(scale)``."""
+        cost = self._total * math.sqrt(self.scale)
+        np.multiply(self._jacobian, cost, out=self._weighted_jacobian)
+        np.multiply(self.compute_error(configuration), -cost, out=self._weighted_error)
+        return self._weighted_jacobian, self._weighted_error, 0.0
+
+
+class JointBoxLimit(mink.Limit):
+    """``lower <= q + dq <= upper`` for every limited joint, as ``G dq <= h``.
+
+    Rows for the independent joints and, for each mimic follower, rows on its leader
+    (``lower_f <= q_f + gain * dq_l <= upper_f``). ``G`` is constant; ``h`` is updated in
+    place. ``gain`` in (0, 1] scales how far one step may go toward a limit (mink's
+    ConfigurationLimit uses 0.95); ``max_step`` [rad or m] bounds every joint's step (a trust
+    region), None for none. :meth:`bounds` gives the same constraints as simple bounds on
+    ``dq`` plus two-sided follower rows ``A`` (what :class:`DirectQP` passes to daqp).
+    """
+
+    def __init__(
+        self, coupling: Coupling, gain: float = 1.0, max_step: float | None = None
+    ) -> None:
+        if not 0.0 < gain <= 1.0:
+            raise MappingError(f"limit gain must be in (0, 1], got {gain!r}")
+        if max_step is not None and not max_step > 0:
+            raise MappingError(f"max_step must be > 0 [rad or m] or None, got {max_step!r}")
+        c = coupling
+        self.coupling = c
+        big = 1e20  # an unlimited side: a bound that never binds
+        rows, joints = [], []
+        for j in c.independent:
+            rows.append(np.eye(c.nv)[j])
+            joints.append(int(j))
+        follower_rows = [np.eye(c.nv)[leader] * g for leader, g in zip(c.leaders, c.gains)]
+        rows += follower_rows
+        joints += [int(f) for f in c.followers]
+        self.joints: IntArray = np.array(joints, dtype=int)
+        m = len(rows)
+        self.G: FloatArray = (
+            np.vstack([np.array(rows), -np.array(rows)]) if m else np.zeros((0, c.nv))
+        )
+        self._upper = np.minimum(c.upper[self.joints], big)
+        self._lower = np.maximum(c.lower[self.joints], -big)
+        self.h: FloatArray = np.zeros(2 * m)
+        self.gain = float(gain)
+        self.max_step = None if max_step is None else float(max_step)
+        self.m = m
+        # direct path: simple bounds on every dq (dead joints unbounded: their H row is the
+        # damping alone, so their step is zero), then one two-sided row per follower
+        nv = c.nv
+        self._joint_upper = np.full(nv, big)
+        self._joint_lower = np.full(nv, -big)
+        self._joint_upper[c.independent] = np.minimum(c.upper[c.independent], big)
+        self._joint_lower[c.independent] = np.maximum(c.lower[c.independent], -big)
+        self.A: FloatArray = np.array(follower_rows) if follower_rows else np.zeros((0, nv))
+        self._follower_upper = np.minimum(c.upper[c.followers], big)
+        self._follower_lower = np.maximum(c.lower[c.followers], -big)
+        self._bu = np.zeros(nv + c.followers.size)
+        self._bl = np.zeros(nv + c.followers.size)
+        self._bu_joints = self._bu[:nv]
+        self._bl_joints = self._bl[:nv]
+
+    def compute_qp_inequalities(self, configuration: mink.Configuration, dt: float) -> Constraint:
+        """``G dq <= h`` at the current configuration (``dt`` unused: positions)."""
+        del dt
+        if self.m == 0:
+            return Constraint()
+        q = configuration.data.qpos[self.joints]
+        h, m = self.h, self.m
+        np.subtract(self._upper, q, out=h[:m])
+        np.subtract(q, self._lower, out=h[m:])
+        np.maximum(h, 0.0, out=h)
+        if self.gain != 1.0:
+            h *= self.gain
+        if self.max_step is not None:
+            np.minimum(h, self.max_step, out=h)
+        return Constraint(G=self.G, h=h)
+
+    def bounds(self, configuration: mink.Configuration) -> tuple[FloatArray, FloatArray]:
+        """(upper, lower) for daqp: ``lower[:nv] <= dq <= upper[:nv]`` and
+        ``lower[nv:] <= A dq <= upper[nv:]``; the arrays are the limit's buffers."""
+        qpos = configuration.data.qpos  # within the limits (CoupledConfiguration clips)
+        bu, bl, nv = self._bu, self._bl, self.coupling.nv
+        np.subtract(self._joint_upper, qpos, out=bu[:nv])
+        np.subtract(self._joint_lower, qpos, out=bl[:nv])
+        if nv < bu.size:
+            f = self.coupling.followers
+            np.subtract(self._follower_upper, qpos[f], out=bu[nv:])
+            np.subtract(self._follower_lower, qpos[f], out=bl[nv:])
+        if self.gain != 1.0:
+            bu *= self.gain
+            bl *= self.gain
+        if self.max_step is not None:
+            np.minimum(self._bu_joints, self.max_step, out=self._bu_joints)
+            np.maximum(self._bl_joints, -self.max_step, out=self._bl_joints)
+        return bu, bl
+
+
+class DirectQP:
+    """The QP ``mink.solve_ik`` builds for ``[task, regularization]`` and ``limit`` (same
+    ``H = W^T W + (damping + mu) I``, same ``c``, same constraints), assembled into
+    preallocated arrays and solved by daqp (the solver mink would call through qpsolvers)
+    without the per-call list stacking and problem objects. ``step`` returns ``dq`` (nv,),
+    or None when daqp finds no solution.
+    """
+
+    def __init__(
+        self,
+        task: FingertipTask,
+        regularization: JointRegularizationTask,
+        limit: JointBoxLimit,
+        damping: float,
+    ) -> None:
+        import daqp
+
+        self._daqp = daqp
+        self.task, self.regularization, self.limit = task, regularization, limit
+        nv = task.coupling.nv
+        self.H: FloatArray = np.zeros((nv, nv))
+        self._diagonal = self.H.reshape(-1)[:: nv + 1]
+        self.c: FloatArray = np.zeros(nv)
+        self._damping = float(damping)
+        index = regularization.index
+        self._reg_index = index
+        self._reg_gradient = np.zeros(index.size)
+        self._reg_all = bool(np.array_equal(index, np.arange(nv)))
+        self._wjT = task._weighted_jacobian.T
+        from ctypes import c_int
+
+        self._sense = np.zeros(nv + limit.A.shape[0], dtype=c_int)
+
+    def step(self, configuration: mink.Configuration) -> FloatArray | None:
+        """One QP step at ``configuration`` (the task's targets and the regularization's
+        reference as set); the task's :attr:`~FingertipTask.distances` are those at
+        ``configuration`` afterwards."""
+        wj, we, mu = self.task.compute_qp_residual(configuration)
+        H, c, reg = self.H, self.c, self.regularization
+        reg.fade(self.task.distances.tolist())
+        np.matmul(self._wjT, wj, out=H)
+        self._diagonal += self._damping + mu
+        np.matmul(self._wjT, we, out=c)
+        np.negative(c, out=c)
+        weight = reg.weight
+        if weight:
+            g = self._reg_gradient
+            np.multiply(reg.compute_error(configuration), weight, out=g)
+            if self._reg_all:
+                c += g
+                self._diagonal += weight
+            else:
+                c[self._reg_index] += g
+                self._diagonal[self._reg_index] += weight
+        upper, lower = self.limit.bounds(configuration)
+        x, _, exitflag, _ = self._daqp.solve(H, c, self.limit.A, upper, lower, self._sense)
+        if exitflag <= 0:
+            return None
+        return np.asarray(x)
