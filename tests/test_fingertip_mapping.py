@@ -13,6 +13,11 @@ from retarget.cli.main import main
 from retarget.errors import InputError, MappingError
 from retarget.kinematics import kinematics
 from retarget.mappings.fingertip import FingertipIK, FingertipMapping
+from retarget.mappings.fingertip_task import (
+    CoupledConfiguration,
+    Coupling,
+    JointRegularizationTask,
+)
 from retarget.recording import Recording, read_recording, write_recording
 from retarget.registry import find_descriptor, hand_names
 from retarget.resources import data_dir
@@ -64,13 +69,146 @@ def test_mimic_follower_keeps_its_leader_through_the_ik(name: str) -> None:
     assert residual < 1e-3
 
 
+def _inner_poses(hand: retarget.Hand, count: int, seed: int) -> np.ndarray:
+    """Seeded random actuated poses within the limits, 1 % of each range away from them."""
+    margin = 0.01 * (hand.upper - hand.lower)
+    rng = np.random.default_rng(seed)
+    return rng.uniform(hand.lower + margin, hand.upper - margin, size=(count, hand.n))
+
+
+@pytest.mark.parametrize("name", WITH_TIPS)
+def test_stacked_task_jacobian_matches_finite_differences(name: str) -> None:
+    """The stacked fingertip task's Jacobian (mj_jacBody rows, mimic followers folded into
+    their leaders, palm-moving joints zero) against central differences of its error, through
+    the coupled configuration's update, on seeded random poses."""
+    hand = retarget.load_hand(name)
+    ik = FingertipIK(hand)
+    task, configuration = ik.task, ik.configuration
+    task.set_targets(np.random.default_rng(3).normal(scale=0.1, size=(task.k, 3)))
+    eps = 1e-6
+    for pose in _inner_poses(hand, 3, seed=7):
+        qpos = ik.twin.qpos(pose)
+        configuration.update(qpos)
+        qpos = configuration.data.qpos.copy()  # frozen joints at the origin
+        jacobian = task.compute_jacobian(configuration).copy()
+        numeric = np.empty_like(jacobian)
+        for j in range(qpos.size):
+            step = np.zeros_like(qpos)
+            step[j] = eps
+            configuration.update(qpos + step)
+            plus = task.compute_error(configuration).copy()
+            configuration.update(qpos - step)
+            minus = task.compute_error(configuration).copy()
+            numeric[:, j] = (plus - minus) / (2 * eps)
+        np.testing.assert_allclose(jacobian, numeric, atol=1e-6)
+        for dof in (*ik.coupling.followers, *ik.coupling.frozen):
+            assert not jacobian[:, dof].any()
+
+
+@pytest.mark.parametrize("name", ["allegro", "human", "sdh", "panda_hand"])
+def test_direct_qp_step_is_the_step_mink_solve_ik_takes(name: str) -> None:
+    """The preallocated daqp QP and mink.solve_ik on the same tasks and limit give one step
+    (Huber-weighted fingertip rows, posture and smoothing pulls, box limits and trust region,
+    mimic and frozen joints)."""
+    import mink
+
+    hand = retarget.load_hand(name)
+    ik = FingertipIK(hand, smoothing_cost=1e-2, huber_delta=0.02)
+    task, configuration = ik.task, ik.configuration
+    rng = np.random.default_rng(5)
+    poses = _inner_poses(hand, 8, seed=9)
+    for pose, previous in zip(poses[:4], poses[4:]):
+        ik.reset(pose)
+        tips = configuration.data.xpos[task.bodies]
+        task.set_targets(tips + rng.normal(scale=0.03, size=tips.shape))
+        ik.regularization.set_reference(ik.twin.qpos(previous))
+        step = ik._direct.step(configuration)
+        assert step is not None
+        expected = mink.solve_ik(
+            configuration,
+            [task, ik.regularization],
+            1.0,
+            "daqp",
+            damping=ik.damping,
+            limits=ik.limits,
+        )
+        np.testing.assert_allclose(step, expected, atol=1e-8)
+        assert np.abs(step).max() <= 0.1 + 1e-12  # the trust region (max_step)
+
+
+def test_mink_path_gives_the_same_stream_as_the_direct_qp() -> None:
+    direct = retarget.mapping("human", "allegro", method="fingertip")
+    through_mink = retarget.mapping("human", "allegro", method="fingertip", qp="mink")
+    q = read_recording(data_dir() / "demo_human.csv").q[:30:3]
+    np.testing.assert_allclose(direct(q), through_mink(q), atol=1e-7)
+
+
+def test_regularization_blends_posture_and_previous_frame() -> None:
+    hand = retarget.load_hand("allegro")
+    coupling = FingertipIK(hand).coupling
+    origin = np.zeros(coupling.nv)
+    reg = JointRegularizationTask(coupling, origin, posture_cost=3.0, smoothing_cost=4.0)
+    assert reg.weight == pytest.approx(25.0)
+    previous = np.full(coupling.nv, 1.0)
+    reg.set_reference(previous)
+    np.testing.assert_allclose(reg.reference, 16.0 / 25.0)  # the minimiser of the two pulls
+    reg.fade_distance = 0.02
+    reg.fade([0.01, 0.005])
+    assert reg.scale == pytest.approx(0.5)
+    reg.fade([0.08])
+    assert reg.scale == pytest.approx(0.25)
+
+
+def test_coupling_keeps_followers_frozen_joints_and_limits_exact() -> None:
+    hand = retarget.load_hand("sdh")
+    ik = FingertipIK(hand)
+    c = ik.coupling
+    qpos = np.full(c.nv, 10.0)  # far outside every limit
+    configuration = CoupledConfiguration(ik.twin.model, c, qpos)
+    got = configuration.data.qpos
+    assert np.all(got >= c.lower) and np.all(got <= c.upper)
+    np.testing.assert_allclose(got[c.followers], got[c.leaders] * c.gains + c.offsets)
+    human = FingertipIK(retarget.load_hand("human"))
+    assert human.coupling.frozen.size == 2
+    human.solve(kinematics(human.hand).tip_positions(human.hand.mid_range))
+    np.testing.assert_array_equal(
+        human.configuration.data.qpos[human.coupling.frozen], human.coupling.frozen_values
+    )
+
+
+def test_ik_option_errors_name_the_option() -> None:
+    hand = retarget.load_hand("sdh8")
+    with pytest.raises(MappingError, match=r"qp must be 'direct' or 'mink', got 'fast'"):
+        FingertipIK(hand, qp="fast")
+    with pytest.raises(MappingError, match=r"max_step must be > 0 \[rad or m\] or None, got 0"):
+        FingertipIK(hand, max_step=0)
+    with pytest.raises(MappingError, match=r"huber_delta must be > 0 \[m\] or None, got -1"):
+        FingertipIK(hand, huber_delta=-1)
+    with pytest.raises(MappingError, match=r"posture_cost and smoothing_cost must be >= 0"):
+        FingertipIK(hand, smoothing_cost=-1.0)
+    with pytest.raises(MappingError, match=r"hinge and slide joints only"):
+        import mujoco
+
+        Coupling(
+            mujoco.MjModel.from_xml_string(
+                "<mujoco><worldbody><body><freejoint/><geom size='0.1'/></body></worldbody></mujoco>"
+            )
+        )
+
+
 def test_unreachable_targets_give_the_closest_pose_without_error() -> None:
     hand = retarget.load_hand("sdh8")
-    ik = FingertipIK(hand)
     # one metre straight above each finger base: the closest pose is every finger straight up,
     # 246 mm tall (urdf/README.md), so 754 mm short
     targets = np.array([[0.0, 0.0381, 1.0], [0.033, -0.01905, 1.0], [-0.033, -0.01905, 1.0]])
-    q, residual = ik.solve_many(np.repeat(targets[None], 5, axis=0))
+    frames = np.repeat(targets[None], 5, axis=0)
+    # default options: a stream frame stops once a step gains < 1 % (a few steps per frame)
+    _, streamed = FingertipIK(hand).solve_many(frames)
+    assert np.all(np.isfinite(streamed)) and np.all(np.diff(streamed) <= 1e-9)
+    assert streamed[-1] < streamed[0]
+    # without the stall test the steps go all the way to the closest pose
+    ik = FingertipIK(hand, stall_ratio=1.0, max_iterations=20)
+    q, residual = ik.solve_many(frames)
     assert np.all(np.isfinite(q)) and np.all(np.isfinite(residual))
     assert np.all(q >= hand.lower - 1e-6) and np.all(q <= hand.upper + 1e-6)
     assert residual[-1] == pytest.approx(1.0 - 0.246, abs=1e-3)
@@ -125,7 +263,7 @@ def test_a_left_master_is_mirrored_onto_a_right_slave() -> None:
 
 def test_mapping_errors_name_the_problem() -> None:
     with pytest.raises(MappingError, match=r"hand 'ur5' has no fingertip frames"):
-        retarget.mapping("human", "ur5", method="fingertip")
+        FingertipIK(retarget.load_hand("ur5"))
     with pytest.raises(
         MappingError, match=r"the master has no fingertip 'index'.*master fingertips: thumb, f1, f2"
     ):

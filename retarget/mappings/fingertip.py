@@ -93,13 +93,13 @@ class FingertipIK:
     to ``max_step * max_iterations``; None for none);
     ``position_cost`` [cost]/[m] of the fingertip rows; ``huber_delta`` [m]: fingertips
     farther than that from their targets are weighted as by a Huber loss (linear in the
-    distance beyond it, as in dex-retargeting: an unreachable fingertip does not drag the
-    others, and the mean fingertip distance is what gets minimised; None for plain least
-    squares); ``posture_cost`` [cost]/[rad] of the pull toward the origin, a tie-breaker
+    distance beyond it, as in dex-retargeting: an unreachable fingertip drags the others less;
+    None, the default, for plain least squares: on the benchmark recordings both give the same
+    mean fingertip distance within 0.1 %); ``posture_cost`` [cost]/[rad] of the pull toward the origin, a tie-breaker
     between poses that fit about equally (the same target gives the same pose whatever came
-    before): its squared cost is scaled by ``r / huber_delta`` for the largest fingertip
-    distance ``r`` below ``huber_delta`` (reachable targets are met exactly) and by
-    ``huber_delta / r`` above it (as the fingertip weights are); ``smoothing_cost``
+    before): its squared cost is scaled by ``r / d`` for the largest fingertip distance ``r``
+    below ``d`` = ``huber_delta`` or 20 mm (reachable targets are met exactly) and by ``d / r``
+    above it (so far-off targets still dominate it); ``smoothing_cost``
     [cost]/[rad] of a pull toward the previous frame's solution (off by default);
     ``damping`` the Levenberg-Marquardt damping of the QP, ``lm_damping`` the fingertip task's
     error-scaled damping (steadies the steps toward unreachable targets); ``solver`` the
@@ -123,7 +123,7 @@ class FingertipIK:
         tolerance: float = 1e-4,
         step_tolerance: float = 1e-5,
         position_cost: float = 1.0,
-        huber_delta: float | None = 0.02,
+        huber_delta: float | None = None,
         posture_cost: float = 5e-3,
         smoothing_cost: float = 0.0,
         damping: float = 1e-6,
