@@ -148,9 +148,10 @@ def test_regularization_blends_posture_and_previous_frame() -> None:
     coupling = FingertipIK(hand).coupling
     origin = np.zeros(coupling.nv)
     reg = JointRegularizationTask(coupling, origin, posture_cost=3.0, smoothing_cost=4.0)
-    assert reg.weight == pytest.approx(25.0)
+    assert reg.weight == pytest.approx(9.0)  # no previous frame yet: the posture alone
     previous = np.full(coupling.nv, 1.0)
     reg.set_reference(previous)
+    assert reg.weight == pytest.approx(25.0)
     np.testing.assert_allclose(reg.reference, 16.0 / 25.0)  # the minimiser of the two pulls
     reg.fade_distance = 0.02
     reg.fade([0.01, 0.005])

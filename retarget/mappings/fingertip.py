@@ -100,7 +100,8 @@ class FingertipIK:
     before): its squared cost is scaled by ``r / d`` for the largest fingertip distance ``r``
     below ``d`` = ``huber_delta`` or 20 mm (reachable targets are met exactly) and by ``d / r``
     above it (so far-off targets still dominate it); ``smoothing_cost``
-    [cost]/[rad] of a pull toward the previous frame's solution (off by default);
+    [cost]/[rad] of a pull toward the previous frame's solution (steadier streams; 0 for
+    none; the first frame after a reset has no previous frame);
     ``damping`` the Levenberg-Marquardt damping of the QP, ``lm_damping`` the fingertip task's
     error-scaled damping (steadies the steps toward unreachable targets); ``solver`` the
     qpsolvers backend, ``qp`` ``"direct"`` or ``"mink"``.
@@ -125,7 +126,7 @@ class FingertipIK:
         position_cost: float = 1.0,
         huber_delta: float | None = None,
         posture_cost: float = 5e-3,
-        smoothing_cost: float = 0.0,
+        smoothing_cost: float = 1e-2,
         damping: float = 1e-6,
         lm_damping: float = 0.1,
         solver: str = "daqp",

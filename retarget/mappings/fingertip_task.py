@@ -321,6 +321,7 @@ class JointRegularizationTask(mink.Task):
         self._error = np.zeros(index.size)
         self._weighted_jacobian = self._jacobian * total
         self._total = total
+        self._active = self.posture_cost  # the cost in use (posture alone until a previous)
         self.fade_distance = fade_distance
         #: factor in [0, 1] on the squared costs (set by :meth:`fade`)
         self.scale = 1.0
@@ -328,8 +329,10 @@ class JointRegularizationTask(mink.Task):
 
     @property
     def weight(self) -> float:
-        """The current squared cost per joint (the QP's diagonal term): ``cost^2 * scale``."""
-        return self._total * self._total * self.scale if self.index.size else 0.0
+        """The current squared cost per joint (the QP's diagonal term): ``cost^2 * scale``,
+        cost = ``hypot(posture_cost, smoothing_cost)`` with a previous frame, else
+        ``posture_cost``."""
+        return self._active * self._active * self.scale if self.index.size else 0.0
 
     def fade(self, distances: Sequence[float]) -> None:
         """Set :attr:`scale` from the fingertip distances [m]: ``min(1, max / fade_distance)``
@@ -339,10 +342,13 @@ class JointRegularizationTask(mink.Task):
             self.scale = ratio if ratio <= 1.0 else 1.0 / ratio
 
     def set_reference(self, previous: ArrayLike | None) -> None:
-        """Reference = the posture, blended with ``previous`` (qpos (nv,)) by the costs."""
+        """Reference = the posture, blended with ``previous`` (qpos (nv,)) by the costs; with
+        no ``previous`` the posture alone at its own cost."""
         if previous is None or self._share == 0.0:
             self.reference[:] = self.posture
+            self._active = self.posture_cost
             return
+        self._active = self._total
         prev = np.asarray(previous, dtype=float)[self.index]
         np.multiply(prev, self._share, out=self.reference)
         self.reference += (1.0 - self._share) * self.posture
@@ -361,7 +367,7 @@ class JointRegularizationTask(mink.Task):
         self, configuration: mink.Configuration
     ) -> tuple[np.ndarray, np.ndarray, float]:
         """(weighted Jacobian, weighted error, 0) with the costs times ``sqrt(scale)``."""
-        cost = self._total * math.sqrt(self.scale)
+        cost = self._active * math.sqrt(self.scale)
         np.multiply(self._jacobian, cost, out=self._weighted_jacobian)
         np.multiply(self.compute_error(configuration), -cost, out=self._weighted_error)
         return self._weighted_jacobian, self._weighted_error, 0.0
