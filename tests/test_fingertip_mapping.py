@@ -177,6 +177,18 @@ def test_coupling_keeps_followers_frozen_joints_and_limits_exact() -> None:
     )
 
 
+@pytest.mark.parametrize("name", ["allegro", "sdh8"])
+def test_a_frame_moves_no_joint_more_than_max_step_times_max_iterations(name: str) -> None:
+    hand = retarget.load_hand(name)
+    ik = FingertipIK(hand, max_step=0.05, max_iterations=3)
+    kin = kinematics(hand)
+    a, b = _inner_poses(hand, 2, seed=4)
+    q0, _ = ik.solve(kin.tip_positions(a))  # the first frame may take start_iterations
+    q1, _ = ik.solve(kin.tip_positions(b))
+    assert ik.iterations <= 3
+    assert np.abs(q1 - q0).max() <= 0.15 + 1e-9
+
+
 def test_ik_option_errors_name_the_option() -> None:
     hand = retarget.load_hand("sdh8")
     with pytest.raises(MappingError, match=r"qp must be 'direct' or 'mink', got 'fast'"):

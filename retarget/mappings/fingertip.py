@@ -185,11 +185,12 @@ class FingertipIK:
             *rng.uniform(hand.lower, hand.upper, size=(max(self.restarts - 1, 0), hand.n)),
         ]
         self._origin_qpos = twin.qpos(hand.origin)
+        palm_dofs = set(twin.ancestor_dofs(kin.palm_frame))
         frozen = np.array(
             [
                 int(model.jnt_qposadr[j])
                 for j in range(model.njnt)
-                if int(model.jnt_dofadr[j]) in set(twin.ancestor_dofs(kin.palm_frame))
+                if int(model.jnt_dofadr[j]) in palm_dofs
             ],
             dtype=int,
         )
