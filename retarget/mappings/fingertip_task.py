@@ -264,10 +264,15 @@ class FingertipTask(mink.Task):
         fingertip i times ``cost * factor_i``, error times ``-gain`` too (the task's buffers)."""
         self.compute_error(configuration)
         self.compute_jacobian(configuration)
+        we = self._weighted_error
+        if self.huber_delta is None and self.gain == 1.0 and float(self.cost[0]) == 1.0:
+            # unit weights: the Jacobian as it is, the error negated
+            np.negative(self._error, out=we)
+            mu = self.lm_damping * float(we @ we) if self.lm_damping else 0.0
+            return self._jacobian, we, mu
         w = self._row_scale
         np.multiply(self.row_factors(), float(self.cost[0]), out=w)
         np.multiply(self._jacobian3, self._row_scale3, out=self._weighted_jacobian3)
-        we = self._weighted_error
         np.multiply(self._error3, self._row_scale2, out=self._weighted_error3)
         if self.gain != 1.0:
             we *= self.gain
@@ -492,6 +497,7 @@ class DirectQP:
         self._reg_gradient = np.zeros(index.size)
         self._reg_all = bool(np.array_equal(index, np.arange(nv)))
         self._wjT = task._weighted_jacobian.T
+        self._jT = task._jacobian.T
         from ctypes import c_int
 
         self._sense = np.zeros(nv + limit.A.shape[0], dtype=c_int)
@@ -503,20 +509,25 @@ class DirectQP:
         wj, we, mu = self.task.compute_qp_residual(configuration)
         H, c, reg = self.H, self.c, self.regularization
         reg.fade(self.task.distances.tolist())
-        np.matmul(self._wjT, wj, out=H)
-        self._diagonal += self._damping + mu
-        np.matmul(self._wjT, we, out=c)
-        np.negative(c, out=c)
+        wjT = self._jT if wj is self.task._jacobian else self._wjT
+        np.matmul(wjT, wj, out=H)
+        np.matmul(wjT, we, out=c)  # c = -W^T e_w, negated below
         weight = reg.weight
-        if weight:
+        if not weight:
+            self._diagonal += self._damping + mu
+            np.negative(c, out=c)
+        elif self._reg_all:
+            self._diagonal += self._damping + mu + weight
             g = self._reg_gradient
             np.multiply(reg.compute_error(configuration), weight, out=g)
-            if self._reg_all:
-                c += g
-                self._diagonal += weight
-            else:
-                c[self._reg_index] += g
-                self._diagonal[self._reg_index] += weight
+            np.subtract(g, c, out=c)
+        else:
+            self._diagonal += self._damping + mu
+            self._diagonal[self._reg_index] += weight
+            np.negative(c, out=c)
+            g = self._reg_gradient
+            np.multiply(reg.compute_error(configuration), weight, out=g)
+            c[self._reg_index] += g
         upper, lower = self.limit.bounds(configuration)
         x, _, exitflag, _ = self._daqp.solve(H, c, self.limit.A, upper, lower, self._sense)
         if exitflag <= 0:
