@@ -226,6 +226,7 @@ class FingertipIK:
         data = self.configuration.data
         palm = twin.body(kin.palm_frame)
         self._R_world_palm = data.xmat[palm].reshape(3, 3).copy()
+        self._R_palm_world = self._R_world_palm.T.copy()
         self._p_world_palm = data.xpos[palm].copy()
         self._targets = self.task.targets
         self._fresh = True  # no previous frame to smooth toward
@@ -273,7 +274,7 @@ class FingertipIK:
 
     def solve_checked(self, targets: FloatArray) -> tuple[FloatArray, float]:
         """:meth:`solve` without the input check (``targets`` finite, (k, 3), float)."""
-        np.matmul(targets, self._R_world_palm.T, out=self._targets)
+        np.matmul(targets, self._R_palm_world, out=self._targets)
         self._targets += self._p_world_palm
         data = self.configuration.data
         fresh = self._fresh

@@ -152,7 +152,10 @@ class CoupledConfiguration(mink.Configuration):
     def integrate_inplace(self, velocity: np.ndarray, dt: float) -> None:
         """``qpos += velocity * dt`` (hinge and slide joints), then :meth:`update`."""
         qpos = self.data.qpos
-        qpos += velocity * dt
+        if dt == 1.0:
+            qpos += velocity
+        else:
+            qpos += velocity * dt
         self.update()
 
     def check_limits(self, tol: float = 1e-6, safety_break: bool = True) -> None:
@@ -321,6 +324,7 @@ class JointRegularizationTask(mink.Task):
         self._share = smoothing_cost**2 / total**2 if total > 0 else 0.0
         self.reference: FloatArray = self.posture.copy()
         self._all = bool(np.array_equal(index, np.arange(coupling.nv)))
+        self._posture_part = (1.0 - self._share) * self.posture
         self._jacobian = np.zeros((index.size, coupling.nv))
         self._jacobian[np.arange(index.size), index] = 1.0
         self._error = np.zeros(index.size)
@@ -354,9 +358,9 @@ class JointRegularizationTask(mink.Task):
             self._active = self.posture_cost
             return
         self._active = self._total
-        prev = np.asarray(previous, dtype=float)[self.index]
-        np.multiply(prev, self._share, out=self.reference)
-        self.reference += (1.0 - self._share) * self.posture
+        prev = np.asarray(previous, dtype=float)
+        np.multiply(prev if self._all else prev[self.index], self._share, out=self.reference)
+        self.reference += self._posture_part
 
     def compute_error(self, configuration: mink.Configuration) -> np.ndarray:
         """``q - q_ref`` over the independent joints (the task's buffer)."""
