@@ -245,10 +245,10 @@ def import_xml(
     # Validate against the URDF in a scratch folder first, so a failed import (even with
     # --force) leaves an existing hand of that name untouched.
     with tempfile.TemporaryDirectory() as scratch:
-        probe = Path(scratch) / path.name
+        scratch_descriptor = Path(scratch) / path.name
         if urdf_text is not None:
             (Path(scratch) / f"{hand_name}.urdf").write_text(urdf_text, encoding="utf-8")
-        Hand(parse_descriptor(data, source=probe))
+        Hand(parse_descriptor(data, source=scratch_descriptor))
     descriptor = parse_descriptor(data, source=path)
     if urdf_text is not None:
         with atomic_path(urdf_path, make_parents=True) as tmp:
