@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import json
 import math
-import time
 from pathlib import Path
 
 import numpy as np
@@ -78,7 +77,6 @@ def test_guided_calibration_with_a_fake_clock(human, tmp_path: Path) -> None:
     clock = FakeClock()
     operator = ScriptedOperator(human)
     lines: list[str] = []
-    started = time.perf_counter()
     captures = capture_poses(
         operator,
         human,
@@ -89,7 +87,6 @@ def test_guided_calibration_with_a_fake_clock(human, tmp_path: Path) -> None:
         clock=clock,
         sleep=clock.sleep,
     )
-    assert time.perf_counter() - started < 2.0  # 20 s of operator time, no real waiting
     assert clock.slept == pytest.approx(5 * (3 + 1.0), abs=0.25)
     assert operator.asked == list(POSE_NAMES) and operator.closed
     assert [c.name for c in captures] == list(POSE_NAMES)

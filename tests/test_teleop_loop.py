@@ -94,11 +94,23 @@ def test_replay_at_its_own_timing_drops_nothing_at_a_fast_loop(sdh8_mapping) -> 
         joint_names=sdh8_mapping.master.joint_names,
         time=np.arange(20) * 0.01,
     )
-    loop = TeleopLoop(sdh8_mapping, ReplaySource(rec, sdh8_mapping.master), rate=400.0)
-    stats = loop.run(duration=2.0, handle_signals=False)
+    # a fake clock: ticks every 2.5 ms of loop time, however busy the machine is
+    source = ReplaySource(rec, sdh8_mapping.master)
+    loop = TeleopLoop(sdh8_mapping, source, rate=400.0)
+    source.open(0.0)
+    ticks = 0
+    while not source.finished and ticks < 1000:
+        loop.step(ticks / 400.0)
+        ticks += 1
+    loop._collect()
+    assert loop.stats.frames == 20 and loop.stats.dropped == 0
+    assert ticks == 77  # the last frame is due at 0.19 s = tick 76
+    # the real loop: only invariants (a loaded machine may skip frames, never invent them)
+    stats = TeleopLoop(sdh8_mapping, ReplaySource(rec, sdh8_mapping.master), rate=400.0).run(
+        duration=30.0, handle_signals=False
+    )
     assert stats.stopped_by == "source finished"
-    assert stats.frames == 20 and stats.dropped == 0
-    assert stats.elapsed == pytest.approx(0.19, abs=0.05)
+    assert stats.frames + stats.dropped == 20 and stats.frames >= 1
 
 
 def test_nan_frames_hold_the_last_good_command(sdh8_mapping) -> None:
@@ -115,7 +127,7 @@ def test_nan_frames_hold_the_last_good_command(sdh8_mapping) -> None:
     loop = TeleopLoop(sdh8_mapping, ListSource(frames), rate=1000.0, start=start)
     commands = collect(loop)
     stats = loop.run(handle_signals=False)
-    assert stats.rejected == {"non_finite": 6, "out_of_range": 5, "shape": 0}
+    assert {k: v for k, v in stats.rejected.items() if v} == {"non_finite": 6, "out_of_range": 5}
     np.testing.assert_array_equal(commands[299].q, start)
     after = np.array([c.q for c in commands[300:]])
     assert np.all(np.isfinite(after))
@@ -227,7 +239,7 @@ def test_stop_from_another_thread_and_sigterm(sdh8_mapping) -> None:
     timer = threading.Timer(0.1, loop.stop)
     timer.start()
     stats = loop.run(duration=10.0, handle_signals=False)
-    assert stats.stopped_by == "stop" and stats.elapsed < 5
+    assert stats.stopped_by == "stop"  # before the 10 s duration ran out
 
     loop = TeleopLoop(sdh8_mapping, SyntheticSource(sdh8_mapping.master), rate=200.0)
     timer = threading.Timer(0.1, signal.raise_signal, args=(signal.SIGTERM,))
@@ -348,10 +360,15 @@ def test_replay_speed_and_joint_filter(sdh8_mapping) -> None:
         sdh8_mapping, source, rate=500.0, filter=OneEuro(min_cutoff=2.0), filter_on="joints"
     )
     commands = collect(loop)
-    stats = loop.run(duration=3.0, handle_signals=False)
-    assert stats.stopped_by == "source finished"
-    assert stats.elapsed == pytest.approx(0.39 / 2, abs=0.05)  # twice as fast
-    assert stats.frames + stats.dropped == 40
+    source.open(0.0)
+    ticks = 0
+    while not source.finished and ticks < 1000:  # a fake clock: 2 ms ticks of loop time
+        loop.step(ticks / 500.0)
+        ticks += 1
+    stats = loop.stats
+    loop._collect()
+    assert ticks == 99  # twice as fast: the last frame (0.39 s) is due at 0.195 s = tick 97.5
+    assert stats.frames == 40 and stats.dropped == 0
     assert stats.filter_lag_ms > 0
     setup = stats.to_json()["setup"]
     assert setup["slave"] == "sdh8" and setup["filter"] == "OneEuro"

@@ -32,7 +32,11 @@ def test_input_guard_rejects_and_counts() -> None:
     assert guard.check(far) is None
     assert "index_mcp" in guard.last_reason and "out_of_range" in guard.last_reason
     assert guard.check(good[:5]) is None
-    assert guard.rejected == {"non_finite": 2, "out_of_range": 1, "shape": 1}
+    assert {k: v for k, v in guard.rejected.items() if v} == {
+        "non_finite": 2,
+        "out_of_range": 1,
+        "shape": 1,
+    }
     near = good.copy()
     near[7] = human.upper[7] + 0.29
     out = guard.check(near)

@@ -48,6 +48,10 @@ if TYPE_CHECKING:
 
 FloatArray = NDArray[np.float64]
 FILTER_TARGETS = ("subspace", "joints")
+#: after a rejected wrist pose the arm moves at the safe speed until the palm is this close
+#: to its target [m] and [rad]
+CAUGHT_UP_M = 0.01
+CAUGHT_UP_RAD = 0.05
 
 
 class Durations:
@@ -283,8 +287,17 @@ class TeleopLoop:
         self.rate = float(rate)
         self.period = 1.0 / self.rate
         self.config = safety if safety is not None else SafetyConfig()
-        self.guard = InputGuard(self.master, self.config.input_margin)
+        self.guard = InputGuard(
+            self.master,
+            self.config.input_margin,
+            workspace=self.config.wrist_workspace,
+            jump=self.config.wrist_jump,
+        )
         self.safety = Safety(self.slave, self.config, start)
+        self._last_command: FloatArray = self.safety.command.copy()
+        self._recovering = False
+        self._caught_up_counts = False
+        self._wrist_rejected = False
         self.filter = filter
         self.filter_on = filter_on
         self.arm = arm
@@ -340,6 +353,45 @@ class TeleopLoop:
         out: FloatArray = q + self._shift @ (tf - tm)
         return out
 
+    def _take_wrist(self, wrist: FloatArray, t: float) -> None:
+        """Accept a wrist pose that passes the guard; a rejected one is not followed and
+        makes the arm catch up at the safe speed afterwards."""
+        pose = self.guard.check_wrist(wrist)
+        if pose is None:
+            self._recovering = True
+            self._caught_up_counts = False
+            self._wrist_rejected = True
+            return
+        self._wrist = pose
+        self._last_pose = t
+        self._caught_up_counts = self._recovering  # only a pose after the rejection ends it
+
+    def _step_arm(self, command: FloatArray) -> None:
+        """One arm step toward the wrist; at ``safe_speed`` while recovering from a rejected
+        pose (until the palm is within :data:`CAUGHT_UP_M` / :data:`CAUGHT_UP_RAD` of its
+        target). A non-finite arm result is counted and the arm held."""
+        arm = self.arm
+        assert arm is not None and self._wrist is not None
+        dt = arm.dt * self.config.safe_speed if self._recovering else None
+        result = arm.step(self._wrist, command, dt=dt)
+        self.stats.arm_steps += 1
+        if not np.isfinite(result.q_arm).all():
+            self.safety.rejected["arm_non_finite"] += 1
+            held = self._q_arm if self._q_arm is not None else arm.arm.origin
+            offsets = (arm.T_base_palm0, arm.T_tracker0_inv)
+            arm.reset(q_arm=held, q_hand=command)  # put the IK state back where the arm is
+            arm.T_base_palm0, arm.T_tracker0_inv = offsets
+            self._recovering = True
+            return
+        self._q_arm = result.q_arm
+        if (
+            self._recovering
+            and self._caught_up_counts
+            and result.position_error_m < CAUGHT_UP_M
+            and result.angle_error_rad < CAUGHT_UP_RAD
+        ):
+            self._recovering = False
+
     def step(self, t: float) -> Command:
         """One tick at loop time ``t`` [s since start]; returns the command sent to the sinks."""
         wall = self._wall0 + t
@@ -347,6 +399,7 @@ class TeleopLoop:
         frame: Frame | None = self.source.poll(wall)
         target: FloatArray | None = None
         fresh_stamp: float | None = None
+        self._wrist_rejected = False
         if frame is not None:
             q = self.guard.check(frame.q)
             if q is not None:
@@ -354,31 +407,35 @@ class TeleopLoop:
                     q = self._filter_master(q, t)
                 result = self.mapping.map(q)
                 stats.mapping_clamps += result.clamped
-                target = result.q
-                if self.filter is not None and self.filter_on == "joints":
-                    target = np.clip(self.filter(target, t), self.slave.lower, self.slave.upper)
-                    stats.filter_lag.add(self.filter.lag)
-                self._q_master = q
-                self._t_master = self.master.subspace.to_subspace(q)
-                self._last_good = t
-                fresh_stamp = frame.stamp
+                target = np.asarray(result.q, dtype=float)
+                if target.shape == (self.slave.n,) and np.isfinite(target).all():
+                    if self.filter is not None and self.filter_on == "joints":
+                        target = np.clip(self.filter(target, t), self.slave.lower, self.slave.upper)
+                        stats.filter_lag.add(self.filter.lag)
+                    self._q_master = q
+                    self._t_master = self.master.subspace.to_subspace(q)
+                    self._last_good = t
+                    fresh_stamp = frame.stamp
+                # else: Safety.step counts the non-finite target and does not follow it
             if frame.wrist is not None and self.pose_source is None:
-                self._wrist = frame.wrist
-                self._last_pose = t
+                self._take_wrist(frame.wrist, t)
         if self.pose_source is not None:
             pose = self.pose_source.poll(wall)
             if pose is not None and pose.wrist is not None:
-                self._wrist = pose.wrist
-                self._last_pose = t
+                self._take_wrist(pose.wrist, t)
         command = self.safety.step(target, t, self._last_good)
         if (
             self.arm is not None
             and self._wrist is not None
             and self._last_pose is not None
             and t - self._last_pose < self.config.stale_after
+            and not self._wrist_rejected
         ):
-            self._q_arm = self.arm.step(self._wrist, command).q_arm
-            stats.arm_steps += 1
+            self._step_arm(command)
+        if not np.isfinite(command).all():  # never reached while Safety holds; last line
+            self.safety.rejected["command_non_finite"] += 1
+            command = self._last_command.copy()
+        self._last_command = command
         issued = self.wall()
         if fresh_stamp is not None:
             stats.latency.add(issued - fresh_stamp)
@@ -428,7 +485,7 @@ class TeleopLoop:
         s.source = counters
         s.frames = counters.get("frames", 0)
         s.dropped = counters.get("dropped", 0)
-        s.rejected = dict(self.guard.rejected)
+        s.rejected = {**self.guard.rejected, **self.safety.rejected}
         s.input_clamps = self.guard.clamped
         s.velocity_clamps = self.safety.velocity_clamped
         s.limit_clamps = self.safety.limit_clamped

@@ -19,6 +19,17 @@ the margin are clamped to the limits (counted as input clamps).
 
 The first command starts from ``start`` (default: the safe pose): the loop assumes the robot
 begins there, and moves from there to the operator's pose at the velocity limit.
+
+A mapped target with a NaN or Inf value (a mapping that failed numerically) is never
+followed: :meth:`Safety.step` counts it (``mapping_non_finite``) and treats the tick as one
+without a new target, so the command stays where the last good target put it.
+
+Wrist poses (for an arm) are checked by :meth:`InputGuard.check_wrist`: a pose that is not a
+finite 4x4 transform, whose position leaves the box of half-width ``wrist_workspace`` [m]
+around the first accepted pose, or that jumped more than ``wrist_jump`` [m] from the
+previous pose received, is rejected (``wrist_non_finite``, ``wrist_workspace``,
+``wrist_jump``); the loop then holds the arm, and after a rejection moves it on at
+``safe_speed`` until it has caught up with the wrist again.
 """
 
 from __future__ import annotations
@@ -39,6 +50,8 @@ FloatArray = NDArray[np.float64]
 MAX_STEP_S = 0.05
 STATES = ("live", "hold", "safe")
 REJECT_REASONS = ("non_finite", "out_of_range", "shape")
+WRIST_REJECT_REASONS = ("wrist_non_finite", "wrist_workspace", "wrist_jump")
+OUTPUT_REJECT_REASONS = ("mapping_non_finite", "arm_non_finite", "command_non_finite")
 
 
 @dataclass(frozen=True)
@@ -50,6 +63,9 @@ class SafetyConfig:
     ``stale_after``, ``safe_after`` [s]: watchdog times (``stale_after <= safe_after``).
     ``safe_speed``: fraction (0, 1] of the velocity limits for the move to the safe pose.
     ``safe_pose``: slave joint values; None = the slave's origin.
+    ``wrist_workspace`` [m]: half-width of the box around the first accepted wrist position
+    that later wrist positions must stay in; ``wrist_jump`` [m]: the largest move between two
+    consecutive wrist poses (both > 0).
     """
 
     input_margin: float = 0.5
@@ -58,6 +74,8 @@ class SafetyConfig:
     safe_after: float = 2.0
     safe_speed: float = 0.2
     safe_pose: tuple[float, ...] | None = None
+    wrist_workspace: float = 2.0
+    wrist_jump: float = 0.1
 
     def __post_init__(self) -> None:
         checks = (
@@ -66,6 +84,8 @@ class SafetyConfig:
             ("stale_after", self.stale_after > 0),
             ("safe_after", self.safe_after >= self.stale_after),
             ("safe_speed", 0 < self.safe_speed <= 1),
+            ("wrist_workspace", self.wrist_workspace > 0),
+            ("wrist_jump", self.wrist_jump > 0),
         )
         for name, ok in checks:
             value = getattr(self, name)
@@ -73,7 +93,7 @@ class SafetyConfig:
                 raise TeleopError(
                     f"safety option {name}={value!r} is invalid: input_margin >= 0, "
                     "0 < velocity_scale <= 1, stale_after > 0, safe_after >= stale_after, "
-                    "0 < safe_speed <= 1"
+                    "0 < safe_speed <= 1, wrist_workspace > 0 [m], wrist_jump > 0 [m]"
                 )
 
 
@@ -83,9 +103,46 @@ class InputGuard:
 
     master: Hand
     margin: float = 0.5
-    rejected: dict[str, int] = field(default_factory=lambda: dict.fromkeys(REJECT_REASONS, 0))
+    workspace: float = 2.0
+    jump: float = 0.1
+    rejected: dict[str, int] = field(
+        default_factory=lambda: dict.fromkeys(REJECT_REASONS + WRIST_REJECT_REASONS, 0)
+    )
     clamped: int = 0
     last_reason: str = ""
+    anchor: FloatArray | None = None
+    _previous_wrist: FloatArray | None = None
+
+    def check_wrist(self, pose: ArrayLike) -> FloatArray | None:
+        """The wrist pose ``T_tracker_wrist`` (4, 4) [m] if it is acceptable, else None
+        (rejected and counted: not a finite 4x4 transform, outside the workspace box of
+        half-width ``workspace`` [m] around the first accepted position, or more than ``jump``
+        [m] from the previous pose received)."""
+        arr = np.asarray(pose, dtype=float)
+        if arr.shape != (4, 4) or not np.isfinite(arr).all():
+            self._reject("wrist_non_finite", f"expected a finite 4x4 transform, got {arr.shape}")
+            return None
+        position = arr[:3, 3].copy()
+        previous, self._previous_wrist = self._previous_wrist, position
+        if self.anchor is not None:
+            offset = np.abs(position - self.anchor)
+            if offset.max() > self.workspace:
+                self._reject(
+                    "wrist_workspace",
+                    f"wrist at {np.round(position, 4).tolist()} m is {offset.max():.4g} m from "
+                    f"the first pose, more than the workspace {self.workspace:g} m",
+                )
+                return None
+        if previous is not None:
+            jump = float(np.linalg.norm(position - previous))
+            if jump > self.jump:
+                self._reject(
+                    "wrist_jump", f"wrist moved {jump:.4g} m in one step, more than {self.jump:g} m"
+                )
+                return None
+        if self.anchor is None:
+            self.anchor = position
+        return arr
 
     def check(self, q: ArrayLike) -> FloatArray | None:
         """The frame clamped to the master's limits, or None if it is rejected."""
@@ -154,12 +211,18 @@ class Safety:
             )
         self.velocity = velocity * self.config.velocity_scale
         first = self.safe_pose if start is None else np.asarray(start, dtype=float)
+        if first.shape != (slave.n,) or not np.all(np.isfinite(first)):
+            raise TeleopError(
+                f"start pose for {slave.name!r}: expected {slave.n} finite values, got "
+                f"{first.shape}"
+            )
         self.command: FloatArray = np.clip(first, slave.lower, slave.upper)
         self.target: FloatArray = self.command.copy()
         self.state = "live"
         self.velocity_clamped = 0
         self.limit_clamped = 0
         self.state_ticks = dict.fromkeys(STATES, 0)
+        self.rejected = dict.fromkeys(OUTPUT_REJECT_REASONS, 0)
         self._t: float | None = None
 
     def step(self, target: FloatArray | None, now: float, last_good: float | None) -> FloatArray:
@@ -167,9 +230,15 @@ class Safety:
 
         ``target``: the mapped slave values of a good frame received this tick, else None;
         ``now``: the loop clock [s]; ``last_good``: when the last good frame arrived (None:
-        never).
+        never). A target with a NaN or Inf value is counted (``mapping_non_finite``) and
+        treated as no target.
         """
         cfg = self.config
+        if target is not None:
+            target = np.asarray(target, dtype=float)
+            if target.shape != (self.slave.n,) or not np.isfinite(target).all():
+                self.rejected["mapping_non_finite"] += 1
+                target = None
         age = math.inf if last_good is None else now - last_good
         speed = self.velocity
         if target is not None:
