@@ -1,5 +1,5 @@
-"""Our speed rows only (subspace one frame and batch, fingertip, arm step, start-up, memory),
-printed as a Markdown table: ``python benchmarks/speed.py [--quick]``."""
+"""Our speed rows only (subspace one frame and batch, fingertip, arm step, viewer update,
+start-up, memory), printed as a Markdown table: ``python benchmarks/speed.py [--quick]``."""
 
 from __future__ import annotations
 
@@ -19,6 +19,7 @@ def main(quick: bool) -> None:
     rows += speed.subspace_batch(pairs, s.batch_frames, s.batch_repeats)
     rows += speed.fingertip_per_frame(pairs, s.fingertip_frames)
     rows.append(speed.arm_step("sdh8", s.arm_steps))
+    rows += speed.viewer_update_rows(s.viewer_frames)
     rows += speed.startup_rows(s.child_repeats)
     rows += speed.memory_rows(fingertip_available())
     header = ["measurement", "median us", "p99 us", "value", "unit", "error mm", "status"]

@@ -1,11 +1,18 @@
 """``retarget bench``: the quick mode runs and writes the tables and JSON with the expected rows;
-a missing peer is reported in its row. Behaviour only: no timing is ever asserted."""
+a missing peer is reported in its row; the peer adapters run on a few frames when the peers are
+installed (required when ``RETARGET_REQUIRE_PEERS`` is set). Behaviour only: no timing is ever
+asserted."""
 
 from __future__ import annotations
 
+import glob
+import importlib.util
 import json
+import os
+import re
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -30,6 +37,8 @@ SPEED_ROWS = (
     "import + load pair human->allegro",
     "peak RSS, `retarget demo",
     "peak RSS, process holding fingertip human->allegro",
+    "viewer update human->allegro (meshes), in memory",
+    "viewer update human->allegro (meshes), live meshcat server on 127.0.0.1",
 )
 PEER_METHODS = ("dex-retargeting", "dexi-rs", "retarget fingertip", "retarget subspace")
 
@@ -64,9 +73,21 @@ def test_quick_mode_has_every_speed_row(quick: tuple[dict[str, Any], Path]) -> N
         assert matching, expected
         assert all(n in text for n in matching)
     for row in result["speed"]:
-        assert row["status"] == "ok" or row["status"].startswith(("not available", "failed"))
-        if row["status"] == "ok":
-            assert row["median_us"] is not None or row["value"] is not None
+        assert row["status"] == "ok", (row["name"], row["status"])
+        assert row["median_us"] is not None or row["value"] is not None
+
+
+def test_viewer_rows_note_the_frame_budget(quick: tuple[dict[str, Any], Path]) -> None:
+    result, _ = quick
+    rows = [r for r in result["speed"] if r["group"] == "viewer"]
+    assert len(rows) == 2
+    for row in rows:
+        assert row["p99_us"] >= row["median_us"] > 0
+        assert row["budget_us"] == pytest.approx(1e6 / 30, abs=0.1)
+        assert "30 fps budget 33.3 ms per frame" in row["note"]
+        assert row["changed_frames"] > 0 and row["transforms_per_changed_frame"] > 0
+    targets = [t for t in result["targets"] if t["target"].startswith("viewer update")]
+    assert len(targets) == 2 and all(isinstance(t["met"], bool) for t in targets)
 
 
 def test_quick_mode_rows_for_peers_and_quality(quick: tuple[dict[str, Any], Path]) -> None:
@@ -75,7 +96,7 @@ def test_quick_mode_rows_for_peers_and_quality(quick: tuple[dict[str, Any], Path
     assert any(i.startswith("demo recording") for i in inputs)
     for label in inputs:
         methods = [r["method"] for r in result["peers"] if r["input"] == label]
-        assert [m.split(" 0.")[0].split(" (")[0] for m in methods] == list(PEER_METHODS)
+        assert [re.sub(r" \d\S*", "", m.split(" (")[0]) for m in methods] == list(PEER_METHODS)
     skipped = [r for r in result["peers"] if r["method"].startswith(("dex-retargeting", "dexi-rs"))]
     assert all(r["status"] == "skipped (--skip-peers)" for r in skipped)
     demo = [r for r in result["quality"] if r["recording"].startswith("demo")]
@@ -104,7 +125,103 @@ def test_missing_peer_is_reported_in_its_row(monkeypatch: pytest.MonkeyPatch) ->
     from retarget.bench.report import table
 
     text = table(["method", "status"], [[r.method, r.status] for r in rows])
-    assert "dexi-rs 0.4.1 (vector) | not installed" in text
+    assert f"{peers.peer_label('dexi-rs')} | not installed" in text
+
+
+def test_peer_labels_read_the_installed_versions(monkeypatch: pytest.MonkeyPatch) -> None:
+    import importlib.metadata
+    from importlib.metadata import PackageNotFoundError
+
+    monkeypatch.setattr(importlib.metadata, "version", lambda name: "9.8.7")
+    assert peers.peer_label("dexi-rs") == "dexi-rs 9.8.7 (vector)"
+
+    def missing(name: str) -> str:
+        raise PackageNotFoundError(name)
+
+    monkeypatch.setattr(importlib.metadata, "version", missing)
+    assert peers.peer_version("dex-retargeting") is None
+    assert peers.peer_label("dex-retargeting") == "dex-retargeting (vector)"
+
+
+def _peer(method: str, median: float | None, error: float | None, status: str = "ok") -> Any:
+    return peers.PeerRow(
+        input="in", method=method, median_us=median, error_mean_mm=error, status=status
+    )
+
+
+def test_add_ratios_against_dexi_rs() -> None:
+    rows = [
+        _peer("dex-retargeting 0.5.0 (vector)", 300.0, 6.0),
+        _peer("dexi-rs 0.4.1 (vector)", 200.0, 4.0),
+        _peer("retarget fingertip (mink)", 100.0, 2.0),
+        _peer("retarget subspace", None, None, status="n/a: keypoints only"),
+        peers.PeerRow(input="other", method="retarget fingertip (mink)", median_us=50.0,
+                      error_mean_mm=1.0),
+    ]  # fmt: skip
+    peers.add_ratios(rows)
+    assert rows[0].extra == {"time_vs_dexi_rs": 1.5, "error_vs_dexi_rs": 1.5}
+    assert rows[1].extra == {"time_vs_dexi_rs": 1.0, "error_vs_dexi_rs": 1.0}
+    assert rows[2].extra == {"time_vs_dexi_rs": 0.5, "error_vs_dexi_rs": 0.5}
+    assert rows[3].extra == {}  # not ok: no ratio
+    assert rows[4].extra == {}  # its input has no dexi-rs row
+    failed = [_peer("dexi-rs 0.4.1 (vector)", None, None, status="cannot build: X"),
+              _peer("retarget fingertip (mink)", 100.0, 2.0)]  # fmt: skip
+    peers.add_ratios(failed)
+    assert all(r.extra == {} for r in failed)  # no baseline: no ratios
+    zero = [_peer("dexi-rs 0.4.1 (vector)", 200.0, 0.0), _peer("retarget fingertip", 100.0, 1.0)]
+    peers.add_ratios(zero)
+    assert zero[1].extra == {"time_vs_dexi_rs": 0.5}  # an error ratio against 0 mm is left out
+
+
+PEER_MODULES = {"dex-retargeting": "dex_retargeting", "dexi-rs": "dexi_rs"}
+
+
+@pytest.fixture(params=list(PEER_MODULES))
+def installed_peer(request: pytest.FixtureRequest) -> str:
+    """Each peer by name; skipped when it is not importable, unless RETARGET_REQUIRE_PEERS is
+    set (CI with the bench extra): then a missing peer fails."""
+    name: str = request.param
+    if importlib.util.find_spec(PEER_MODULES[name]) is None:
+        if os.environ.get("RETARGET_REQUIRE_PEERS"):
+            pytest.fail(f"RETARGET_REQUIRE_PEERS is set but {name} is not installed")
+        pytest.skip(f"{name} is not installed (pip install 'retarget[bench]')")
+    return name
+
+
+def test_peer_adapters_on_five_frames(installed_peer: str, tmp_path: Path) -> None:
+    from retarget.api import load_hand
+    from retarget.bench.inputs import demo_recording, hand_fingertip_vectors
+
+    human, hand = load_hand("human"), load_hand(peers.SLAVE)
+    q = demo_recording().for_hand(human)[::130][:5]
+    vectors = hand_fingertip_vectors(human, q, peers.FINGERS)
+    config, _ = peers.vector_config(hand, peers.stripped_urdf(hand, tmp_path))
+    assert config["low_pass_alpha"] == 1.0 and config["urdf_path"].startswith(str(tmp_path))
+    ref = peers.reference_vectors(config, peers.keypoint_array(vectors, peers.FINGERS))
+    np.testing.assert_allclose(ref, vectors)
+    targets = ref * config["scaling_factor"]
+    adapter = {"dex-retargeting": peers.dex_retargeting_row, "dexi-rs": peers.dexi_rs_row}
+    before = set(glob.glob(os.path.join(tempfile.gettempdir(), "dex_retargeting-*")))
+    tempdir = tempfile.tempdir
+    row = adapter[installed_peer]("five frames", hand, config, ref, targets, 1)
+    assert row.status == "ok", row.status
+    assert row.method == peers.peer_label(installed_peer)
+    assert row.frames == 5 and row.median_us is not None and row.p99_us is not None
+    assert row.error_mean_mm is not None and 0 <= row.error_mean_mm < 100  # [mm], on the model
+    after = set(glob.glob(os.path.join(tempfile.gettempdir(), "dex_retargeting-*")))
+    assert after == before  # build()'s mkdtemp folders went into the bench's own folder
+    assert tempfile.tempdir == tempdir  # restored
+
+
+def test_temporary_files_in_restores_tempdir(tmp_path: Path) -> None:
+    previous = tempfile.tempdir
+    with peers.temporary_files_in(tmp_path):
+        made = tempfile.mkdtemp(prefix="dex_retargeting-")
+    assert tempfile.tempdir == previous
+    assert Path(made).parent == tmp_path
+    with pytest.raises(RuntimeError, match="inside"), peers.temporary_files_in(tmp_path):
+        raise RuntimeError("inside")
+    assert tempfile.tempdir == previous
 
 
 def test_cli_quick_run_and_bad_output_dir(tmp_path: Path) -> None:

@@ -365,13 +365,59 @@ def test_render_rejects_a_non_html_output(
 
 
 def test_view_cli_plays_and_stops(short_input: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    # 17 frames over 12.8 s of recording, played 40 times as fast: about 0.3 s
     code, out, err = run(
         capsys, "view", "--from", "human", "--to", "sdh8", "--input", str(short_input),
-        "--loops", "1",
+        "--loops", "1", "--speed", "40",
     )  # fmt: skip
     assert code == 0, err
     assert re.search(r"viewer: http://127\.0\.0\.1:\d+/static/", out)
+    assert "playing at 40x the recording's speed, looping (stops after 1 loop(s))" in out
     assert "showed 17 frames" in out and "update mean" in out
+
+
+def test_play_speed_scales_the_timing(
+    pair: tuple,  # type: ignore[type-arg]
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    import retarget.cli.view as view_cli
+
+    played: list[np.ndarray] = []
+
+    def fake_play(self: PairViewer, q_master: object, q_slave: object, times: object,
+                  **kwargs: object) -> int:  # fmt: skip
+        played.append(np.asarray(times))
+        return 0
+
+    monkeypatch.setattr(PairViewer, "play", fake_play)
+    frames = prepare("human", "sdh8")
+    assert view_cli.play_live(frames, "127.0.0.1", None, None, 1, speed=2.0) == 0
+    np.testing.assert_allclose(played[0], frames.time / 2.0)
+
+
+def test_browser_url_brackets_ipv6_hosts() -> None:
+    from retarget.viewer.server import browser_url
+
+    assert browser_url("127.0.0.1", 7000) == "http://127.0.0.1:7000/static/"
+    assert browser_url("::1", 7001) == "http://[::1]:7001/static/"
+    assert browser_url("fe80::1%eth0", 7002) == "http://[fe80::1%eth0]:7002/static/"
+    assert browser_url("localhost", 7003) == "http://localhost:7003/static/"
+
+
+def test_view_cli_prints_a_valid_ipv6_url(
+    short_input: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    try:
+        with socket.socket(socket.AF_INET6) as probe:
+            probe.bind(("::1", 0))
+    except OSError:
+        pytest.skip("no IPv6 loopback on this machine")
+    code, out, err = run(
+        capsys, "view", "--from", "human", "--to", "sdh8", "--input", str(short_input),
+        "--host", "::1", "--loops", "1", "--speed", "100",
+    )  # fmt: skip
+    assert code == 0, err
+    assert re.search(r"viewer: http://\[::1\]:\d+/static/\n", out)
 
 
 def test_view_cli_port_in_use(capsys: pytest.CaptureFixture[str]) -> None:
@@ -396,6 +442,11 @@ def test_view_cli_port_in_use(capsys: pytest.CaptureFixture[str]) -> None:
         (["--port", "70000"], "--port 70000: not a TCP port; give a number from 1 to 65535"),
         (["--loops", "0"], "--loops must be 1 or more, got 0"),
         (["--duration", "-1"], "--duration must be a positive number of seconds, got -1.0"),
+        (["--speed", "0"], "--speed must be a positive playback factor (1 = as recorded), got 0.0"),
+        (
+            ["--speed", "nan"],
+            "--speed must be a positive playback factor (1 = as recorded), got nan",
+        ),
         (["--host", "no.such.host.invalid"], "cannot serve on host 'no.such.host.invalid'"),
         (["--to", "ghost"], "unknown hand 'ghost'"),
     ],
@@ -443,6 +494,51 @@ def test_prepare_uses_the_demo_by_default() -> None:
     assert len(frames) == len(read_recording(DEMO))
     assert frames.q_slave.shape == (len(frames), 1) and frames.arm is None
     assert frames.time[0] == 0.0 and frames.time[-1] > 10
+
+
+ROBOT_MASTERS = [
+    h.name
+    for h in retarget.list_hands()
+    if h.kind == "hand" and h.name not in ("human", "human_left")
+]
+
+
+@pytest.mark.parametrize("master", ROBOT_MASTERS)
+def test_a_robot_master_without_input_is_driven_by_the_demo(master: str) -> None:
+    frames = prepare(master, "allegro")
+    demo = read_recording(DEMO)
+    expected = retarget.mapping("human", master)(demo.for_hand(retarget.load_hand("human")))
+    np.testing.assert_allclose(frames.q_master, expected)
+    assert frames.q_slave.shape == (len(demo), 16)
+    assert frames.source.endswith(f"mapped human -> {master} (subspace) to drive the master")
+    np.testing.assert_allclose(frames.time, demo.time)
+
+
+def test_render_cli_robot_master_says_where_its_frames_come_from(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "sdh8_allegro.html"
+    code, stdout, err = run(
+        capsys, "render", "--from", "sdh8", "--to", "allegro", "--output", str(out)
+    )
+    assert code == 0, err
+    assert "sdh8 -> allegro (subspace): 679 frames" in stdout
+    assert "mapped human -> sdh8 (subspace) to drive the master" in stdout
+    assert out.is_file()
+
+
+def test_demo_checks_the_view_hand_and_html_before_mapping(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.chdir(tmp_path)
+    code, out, err = run(capsys, "demo", "--view-hand", "ghost", "--no-view", "--html", "d2.html")
+    assert code == 2 and out == "" and "unknown hand 'ghost'" in err and err.count("\n") == 1
+    if Path("/proc").is_dir():  # a folder no file can be created in, even by root
+        code, out, err = run(capsys, "demo", "--no-view", "--html", "/proc/x.html")
+        assert code == 2 and out == "" and err.startswith("retarget demo: error: /proc/x.html: ")
+    code, out, err = run(capsys, "demo", "--no-view", "--html", str(tmp_path / "no" / "d.html"))
+    assert code == 2 and out == "" and "does not exist" in err
+    assert not list(tmp_path.iterdir())
 
 
 class _FakeClock:

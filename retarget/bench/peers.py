@@ -21,7 +21,8 @@ from __future__ import annotations
 
 import tempfile
 import xml.etree.ElementTree as ET
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -52,7 +53,38 @@ ALLEGRO_VECTOR_CONFIG: dict[str, Any] = {
 }
 #: MediaPipe keypoint index -> fingertip key (0 is the wrist).
 KEYPOINT_KEYS: dict[int, str] = {4: "thumb", 8: "index", 12: "middle", 16: "ring", 20: "pinkie"}
-PEER_VERSIONS: dict[str, str] = {"dex-retargeting": "0.5.0", "dexi-rs": "0.4.1"}
+#: The peers' distribution names (their versions are read from the installed metadata).
+PEERS: tuple[str, ...] = ("dex-retargeting", "dexi-rs")
+
+
+def peer_version(distribution: str) -> str | None:
+    """The installed version of ``distribution`` (importlib.metadata), None if not installed."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version(distribution)
+    except PackageNotFoundError:
+        return None
+
+
+def peer_label(distribution: str) -> str:
+    """The peer's row label: name, installed version, ``(vector)`` (the config type used)."""
+    found = peer_version(distribution)
+    return f"{distribution} {found} (vector)" if found else f"{distribution} (vector)"
+
+
+@contextmanager
+def temporary_files_in(folder: str | Path) -> Iterator[None]:
+    """Point :mod:`tempfile`'s default folder at ``folder`` for the duration (restored after):
+    dex-retargeting's ``RetargetingConfig.build()`` makes a ``dex_retargeting-*`` folder with
+    :func:`tempfile.mkdtemp` on every call and never removes it; inside this context those
+    folders land in ``folder`` (a bench temporary folder that is removed afterwards)."""
+    previous = tempfile.tempdir
+    tempfile.tempdir = str(folder)
+    try:
+        yield
+    finally:
+        tempfile.tempdir = previous
 
 
 @dataclass
@@ -208,13 +240,17 @@ def dex_retargeting_row(
     repeats: int,
 ) -> PeerRow:
     """dex-retargeting's SeqRetargeting on the vector config."""
-    method = f"dex-retargeting {PEER_VERSIONS['dex-retargeting']} (vector)"
+    method = peer_label("dex-retargeting")
     try:
         from dex_retargeting.retargeting_config import RetargetingConfig
     except Exception as exc:  # any import failure is reported in the row
         return _failure(label, method, exc, "not installed")
     try:
-        retargeting = RetargetingConfig.from_dict(dict(config)).build()
+        with (
+            tempfile.TemporaryDirectory(prefix="retarget-bench-dex-") as scratch,
+            temporary_files_in(scratch),
+        ):
+            retargeting = RetargetingConfig.from_dict(dict(config)).build()
         order = _order(retargeting.joint_names, hand)
     except Exception as exc:
         return _failure(label, method, exc, "cannot build")
@@ -235,7 +271,7 @@ def dexi_rs_row(
     repeats: int,
 ) -> PeerRow:
     """dexi-rs's SeqRetargeting (Rust) on the same config."""
-    method = f"dexi-rs {PEER_VERSIONS['dexi-rs']} (vector)"
+    method = peer_label("dexi-rs")
     try:
         import dexi_rs
     except Exception as exc:
@@ -324,12 +360,10 @@ def peer_rows(
             ref = reference_vectors(config, keypoints)
             targets = ref * scale
             if skip_peers:
-                for name, version in PEER_VERSIONS.items():
+                for name in PEERS:
                     rows.append(
                         PeerRow(
-                            input=label,
-                            method=f"{name} {version} (vector)",
-                            status="skipped (--skip-peers)",
+                            input=label, method=peer_label(name), status="skipped (--skip-peers)"
                         )
                     )
             else:

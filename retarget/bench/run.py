@@ -18,6 +18,7 @@ TARGET_BATCH_MFPS = 20.0
 TARGET_ARM_US = 300.0
 TARGET_LIST_S = 1.0
 TARGET_DEMO_MB = 400.0
+TARGET_VIEWER_US = 1e6 / 30
 
 
 @dataclass(frozen=True)
@@ -34,12 +35,13 @@ class Settings:
     peer_repeats: int
     quality_stride: int
     quality_slaves: tuple[str, ...] | None  # None: every registered hand
+    viewer_frames: int
 
     @classmethod
     def for_mode(cls, quick: bool) -> Settings:
         if quick:
-            return cls(2000, 100_000, 2, 10, 30, 1, 40, 1, 12, ("sdh8", "allegro"))
-        return cls(200_000, 1_000_000, 10, 200, 500, 5, 1, 2, 1, None)
+            return cls(2000, 100_000, 2, 10, 30, 1, 40, 1, 12, ("sdh8", "allegro"), 30)
+        return cls(200_000, 1_000_000, 10, 200, 500, 5, 1, 2, 1, None, 679)
 
 
 def _inputs_for_peers(stride: int) -> tuple[list[tuple[str, Any, Any]], list[str]]:
@@ -208,6 +210,12 @@ def _targets(speed: list[dict[str, Any]], peers: list[dict[str, Any]]) -> list[d
                 "met": None,
             }
         )
+    for r in rows("viewer"):
+        where = r["name"].split("(meshes), ")[-1]
+        out.append({"target": f"viewer update, Allegro meshes, {where}: p99 <= "
+                    f"{TARGET_VIEWER_US / 1000:.1f} ms (30 fps)",
+                    "measured": f"median {r['median_us'] / 1000:.2f} ms, p99 {r['p99_us'] / 1000:.2f} ms",
+                    "met": r["p99_us"] <= TARGET_VIEWER_US})  # fmt: skip
     listing = rows("start-up", "retarget list")
     if listing:
         value = listing[0]["value"]
@@ -258,6 +266,8 @@ def run_benchmarks(
     say("speed: fingertip, arm")
     rows += speed.fingertip_per_frame(("sdh8", "allegro"), s.fingertip_frames)
     rows.append(speed.arm_step("sdh8", s.arm_steps))
+    say("speed: viewer")
+    rows += speed.viewer_update_rows(s.viewer_frames)
     say("speed: start-up, memory")
     rows += speed.startup_rows(s.child_repeats)
     rows += speed.memory_rows(has_fingertip)

@@ -226,6 +226,81 @@ def arm_step(hand: str, steps: int) -> SpeedRow:
     )
 
 
+# --------------------------------------------------------------------------- viewer
+#: One frame's budget at 30 frames per second [us].
+VIEWER_BUDGET_US = 1e6 / 30
+
+
+def _viewer_row(name: str, viewer: Any, frames: Any, count: int, where: str) -> SpeedRow:
+    """Time ``viewer.update`` over ``count`` frames spread evenly over ``frames`` (after one warm-up
+    frame that sends the whole pose). Median and p99 are over the updates that sent something
+    (a changed pose: the cost that counts against the frame budget); the unchanged frames the
+    demo holds (skipped after one comparison) are counted in the extras."""
+    from retarget.viewer.pair_viewer import time_updates
+
+    n = min(count, len(frames))
+    pick = np.round(np.linspace(0, len(frames) - 1, n)).astype(int)  # spread over the demo
+    viewer.update(frames.q_master[-1], frames.q_slave[-1])
+    seconds, sent = time_updates(viewer, frames.q_master[pick], frames.q_slave[pick])
+    us = seconds * 1e6
+    changed = us[sent > 0]
+    if changed.size == 0:
+        return SpeedRow(name=name, group="viewer", status="failed: no frame changed the scene")
+    median, p99 = float(np.median(changed)), float(np.percentile(changed, 99))
+    return SpeedRow(
+        name=name,
+        group="viewer",
+        median_us=median,
+        p99_us=p99,
+        note=f"30 fps budget {VIEWER_BUDGET_US / 1e3:.1f} ms per frame: median "
+        f"{median / VIEWER_BUDGET_US:.1%}, p99 {p99 / VIEWER_BUDGET_US:.1%} of it; "
+        f"{changed.size} changed frames of {n}; {where}",
+        extra={
+            "frames": n,
+            "changed_frames": int(changed.size),
+            "unchanged_median_us": round(float(np.median(us[sent == 0])), 3)
+            if np.any(sent == 0)
+            else None,
+            "budget_us": round(VIEWER_BUDGET_US, 1),
+            "transforms_per_changed_frame": round(float(np.mean(sent[sent > 0])), 1),
+        },
+    )
+
+
+def viewer_update_rows(frames: int, served: bool = True) -> list[SpeedRow]:
+    """:meth:`retarget.viewer.PairViewer.update` for human -> allegro (subspace) with the
+    Allegro hand's meshes, frame by frame along the demo recording: into the in-memory scene
+    (forward kinematics, change detection, encoding) and, with ``served``, through a live
+    meshcat server on 127.0.0.1 (no browser connected; one pipelined ZeroMQ round trip per
+    frame). A part that cannot run gives a row saying why."""
+    rows = []
+    name = "viewer update human->allegro (meshes), in memory"
+    try:
+        from retarget.viewer.session import prepare
+
+        pair = prepare("human", "allegro")
+        rows.append(_viewer_row(name, pair.viewer(), pair, frames, "in-memory scene"))
+    except Exception as exc:
+        return [_failed(name, "viewer", exc, "failed")]
+    if not served:
+        return rows
+    name = "viewer update human->allegro (meshes), live meshcat server on 127.0.0.1"
+    try:
+        from retarget.viewer.server import MeshcatServer
+
+        with MeshcatServer(host="127.0.0.1") as server:
+            viewer = pair.viewer(window=server.window())
+            try:
+                rows.append(
+                    _viewer_row(name, viewer, pair, frames, "sent to the server, no browser")
+                )
+            finally:
+                viewer.window.close()
+    except Exception as exc:
+        rows.append(_failed(name, "viewer", exc, "not available"))
+    return rows
+
+
 # --------------------------------------------------------------------------- start-up, memory
 def retarget_command() -> list[str]:
     """How to run the ``retarget`` command of this interpreter's installation."""

@@ -59,30 +59,40 @@ def register(subparsers: Any) -> None:
     p.set_defaults(run=run)
 
 
-def demo_recording_path() -> str:
-    """The bundled demo recording (CSV)."""
-    from retarget.resources import data_dir
-
-    return str(data_dir() / "demo_human.csv")
-
-
 def run(args: argparse.Namespace) -> int:
-    """Map and print the summary table."""
+    """Check every input (view hand, HTML path) first, then map and print the summary table,
+    then show the viewer pair."""
     from retarget.api import list_hands, load_hand, mapping
     from retarget.recording import read_recording
     from retarget.subspace import AXES
-    from retarget.viewer.html import check_output
+    from retarget.viewer.html import check_writable_output
+    from retarget.viewer.session import display_available, prepare
 
     if not args.no_view and args.duration is not None and not args.duration > 0:
         from retarget.errors import InputError
 
         raise InputError(f"--duration must be a positive number of seconds, got {args.duration}")
-    check_output(args.html)
+    live = not args.no_view and display_available()
+    if not live:
+        check_writable_output(args.html)
     master = load_hand(args.master, args.registry, calibration=args.calibration)
-    recording = read_recording(args.input or demo_recording_path())
-    q = recording.for_hand(master)
+    # The viewer pair first: an unknown --view-hand or a bad recording fails before any output.
+    frames = prepare(
+        args.master,
+        args.view_hand,
+        method=args.method,
+        recording=args.input,
+        calibration=args.calibration,
+        registry=args.registry,
+    )
+    if args.input:
+        recording = read_recording(args.input)
+        q = recording.for_hand(master)
+        source = recording.source
+    else:
+        q, source = frames.q_master, frames.source
     t_master = master.subspace.to_subspace(q)
-    print(f"{args.master}: {len(recording)} frames from {recording.source}")
+    print(f"{args.master}: {len(q)} frames from {source}")
     print(
         "master t range: "
         + ", ".join(
@@ -117,23 +127,14 @@ def run(args: argparse.Namespace) -> int:
     print(format_table(rows, ["hand", "dof", "frames", "us/frame", "clamps", "t range"]))
     if np.all([r[4] == "0" for r in rows]):
         print("no joint value needed clamping")
-    return show(args)
+    return show(args, frames, live)
 
 
-def show(args: argparse.Namespace) -> int:
-    """The viewer part: live when there is a display (and no --no-view), else the HTML file."""
+def show(args: argparse.Namespace, frames: Any, live: bool) -> int:
+    """The viewer part: live (``live``: a display and no --no-view), else the HTML file."""
     from retarget.cli.view import describe, play_live, render_file
-    from retarget.viewer.session import display_available, prepare
 
-    frames = prepare(
-        args.master,
-        args.view_hand,
-        method=args.method,
-        recording=args.input,
-        calibration=args.calibration,
-        registry=args.registry,
-    )
-    if not args.no_view and display_available():
+    if live:
         print(f"viewer: {describe(frames)}")
         return play_live(frames, "127.0.0.1", None, args.duration, None, open_browser=True)
     path, size = render_file(frames, args.html)

@@ -8,6 +8,8 @@ import textwrap
 import time
 from typing import Any
 
+import numpy as np
+
 from retarget.cli.common import add_command
 from retarget.mappings import METHODS
 
@@ -17,7 +19,8 @@ _PAIR_HELP = (
     "master's subspace pose t (the three numbers the mapping passes on: large translucent "
     "marker) and the slave's (small solid marker). The cube spans the slave's reachable range "
     "along each axis.\n\n"
-    "Without --input the bundled demo recording (human, 50 Hz) is played. With --arm ur5 the "
+    "Without --input the bundled demo recording (human, 50 Hz) is played; a master other than "
+    "the human is driven by it mapped human -> master with the subspace method. With --arm ur5 the "
     "slave hangs from the UR5's flange and the arm follows the wrist poses (--poses, default "
     "the bundled ones that go with the demo recording)."
 )
@@ -53,8 +56,8 @@ def register(subparsers: Any) -> None:
         description=wrap(
             "Show a master hand driving a slave hand in the meshcat viewer, live in a browser.\n\n"
             + _PAIR_HELP
-            + "\n\nThe recording plays at its own timing (its time column; 50 Hz without one), "
-            "looping, until Ctrl-C, --duration or --loops. The viewer URL is printed; the "
+            + "\n\nThe recording plays at its own timing (its time column; 50 Hz without one; "
+            "--speed scales it), looping, until Ctrl-C, --duration or --loops. The viewer URL is printed; the "
             "server listens on 127.0.0.1 unless --host says otherwise."
         ),
     )
@@ -69,6 +72,13 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument("--duration", type=float, metavar="S", help="stop after S seconds")
     p.add_argument("--loops", type=int, metavar="N", help="stop after playing N times")
+    p.add_argument(
+        "--speed",
+        type=float,
+        default=1.0,
+        metavar="FACTOR",
+        help="playback speed: 2 plays twice as fast as recorded, 0.5 at half speed (default 1)",
+    )
     p.add_argument("--open", action="store_true", help="open the viewer URL in a web browser")
     p.set_defaults(run=run_view)
 
@@ -98,6 +108,11 @@ def _check_args(args: argparse.Namespace) -> None:
         raise InputError(f"--duration must be a positive number of seconds, got {args.duration}")
     if getattr(args, "loops", None) is not None and args.loops < 1:
         raise InputError(f"--loops must be 1 or more, got {args.loops}")
+    speed = getattr(args, "speed", 1.0)
+    if not (np.isfinite(speed) and speed > 0):
+        raise InputError(
+            f"--speed must be a positive playback factor (1 = as recorded), got {speed}"
+        )
     check_port(getattr(args, "port", None))
 
 
@@ -132,9 +147,10 @@ def play_live(
     duration: float | None,
     loops: int | None,
     open_browser: bool = False,
+    speed: float = 1.0,
 ) -> int:
-    """Serve ``frames`` and play them until ``duration`` / ``loops`` / Ctrl-C; print the URL
-    and a summary."""
+    """Serve ``frames`` and play them ``speed`` times as fast as recorded until ``duration``
+    [s, wall clock] / ``loops`` / Ctrl-C; print the URL and a summary."""
     from retarget.viewer.server import MeshcatServer
 
     with MeshcatServer(host=host, port=port) as server:
@@ -156,7 +172,8 @@ def play_live(
             if duration is not None
             else (f"stops after {loops} loop(s)" if loops is not None else "Ctrl-C to stop")
         )
-        print(f"playing at the recording's timing, looping ({stop})", flush=True)
+        pace = "the recording's timing" if speed == 1 else f"{speed:g}x the recording's speed"
+        print(f"playing at {pace}, looping ({stop})", flush=True)
         start = time.monotonic()
         before = viewer.stats.calls
         shown = 0
@@ -164,7 +181,7 @@ def play_live(
             shown = viewer.play(
                 frames.q_master,
                 frames.q_slave,
-                frames.time,
+                np.asarray(frames.time, dtype=float) / speed,
                 q_arm=frames.q_arm,
                 loops=loops,
                 duration=duration,
@@ -187,7 +204,9 @@ def run_view(args: argparse.Namespace) -> int:
     _check_args(args)
     frames = _prepare(args)
     print(describe(frames))
-    return play_live(frames, args.host, args.port, args.duration, args.loops, args.open)
+    return play_live(
+        frames, args.host, args.port, args.duration, args.loops, args.open, speed=args.speed
+    )
 
 
 def render_file(frames: Any, output: str) -> tuple[str, int]:

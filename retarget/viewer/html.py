@@ -254,6 +254,27 @@ def check_output(path: str | Path) -> Path:
     return out
 
 
+def check_writable_output(path: str | Path) -> Path:
+    """:func:`check_output`, and that a file can really be created in its folder (a probe file
+    is created there and removed: permission bits alone do not tell, e.g. for root or in
+    ``/proc``); else :class:`~retarget.errors.OutputError`. For checks before long work."""
+    import os
+    import tempfile
+
+    from retarget.errors import OutputError
+    from retarget.recording import check_writable
+
+    out = check_output(path)
+    check_writable(out)
+    try:
+        fd, probe = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".probe", dir=out.parent)
+    except OSError as exc:
+        raise OutputError(f"{out}: cannot write here: {exc.strerror or exc}") from None
+    os.close(fd)
+    os.unlink(probe)
+    return out
+
+
 def _umask() -> int:
     import os
 

@@ -40,6 +40,13 @@ def check_port(port: int | None) -> int | None:
     return port
 
 
+def browser_url(host: str, port: int) -> str:
+    """The viewer page of a server on ``host:port``; an IPv6 address goes in brackets
+    (``http://[::1]:7000/static/``), as URLs require."""
+    shown = f"[{host}]" if ":" in host and not host.startswith("[") else host
+    return f"http://{shown}:{port}/static/"
+
+
 class ZmqWindow:
     """The client side of a meshcat server: sends meshcat commands over ZeroMQ.
 
@@ -135,8 +142,8 @@ class MeshcatServer:
             self.close()
             raise
         self.zmq_url = info["zmq_url"]
-        self.web_url = info["web_url"]
         self.port = int(info["port"])
+        self.web_url = browser_url(host, self.port)
 
     def _read_startup(self, port: int | None) -> dict[str, str]:
         assert self.proc.stdout is not None

@@ -23,6 +23,8 @@ if TYPE_CHECKING:
 
 FloatArray = NDArray[np.float64]
 DEFAULT_RATE_HZ = 50.0
+DEMO_HAND = "human"
+"""The hand whose joints the bundled demo recording holds."""
 
 
 def demo_recording_path() -> Path:
@@ -93,15 +95,21 @@ def prepare(
     wrist_poses: str | Path | None = None,
     registry: RegistryArg = None,
 ) -> PairFrames:
-    """Load the hands, map the recording (default: the bundled demo) master -> slave and, with
+    """Load the hands, map the recording master -> slave and, with
     ``arm``, follow the wrist poses (default: the bundled ones) with that arm carrying the
-    slave. Raises a :class:`~retarget.errors.RetargetError` naming any bad input."""
+    slave. Without ``recording`` the bundled demo (human) is played; a master other than the
+    human is then driven by the demo mapped human -> master (:func:`demo_for_master`).
+    Raises a :class:`~retarget.errors.RetargetError` naming any bad input."""
     from retarget.api import mapping as make_mapping
     from retarget.recording import read_recording
 
     m = make_mapping(master, slave, method=method, calibration=calibration, registry=registry)
     rec = read_recording(recording if recording is not None else demo_recording_path())
-    q_master = rec.for_hand(m.master)
+    source = rec.source
+    if recording is None and set(rec.joint_names) != set(m.master.joint_names):
+        q_master, source = demo_for_master(m.master, registry)
+    else:
+        q_master = rec.for_hand(m.master)
     result = m.map(q_master)
     if rec.time is not None:
         times = np.asarray(rec.time, dtype=float)
@@ -116,11 +124,25 @@ def prepare(
         q_master=q_master,
         q_slave=np.asarray(result.q),
         time=times,
-        source=rec.source,
+        source=source,
         arm=arm_hand,
         q_arm=q_arm,
         clamped=result.clamped,
     )
+
+
+def demo_for_master(master: Hand, registry: RegistryArg = None) -> tuple[FloatArray, str]:
+    """The bundled demo recording (human joint angles) as a recording of ``master``: mapped
+    human -> ``master`` with the subspace method, so a robot master can be viewed without a
+    recording of its own. Returns the joint values (T, n_master) [rad or m] and a description
+    of where they came from."""
+    from retarget.api import mapping as make_mapping
+    from retarget.recording import read_recording
+
+    rec = read_recording(demo_recording_path())
+    to_master = make_mapping(DEMO_HAND, master, method="subspace", registry=registry)
+    q = np.asarray(to_master(rec.for_hand(to_master.master)))
+    return q, f"{rec.source}, mapped {DEMO_HAND} -> {master.name} (subspace) to drive the master"
 
 
 def follow_arm(
