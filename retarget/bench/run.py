@@ -300,6 +300,11 @@ def run_benchmarks(
         "JSON), since other work on a shared machine only adds time. Batch: best of "
         f"{s.batch_repeats} runs, one BLAS thread (threadpoolctl). Ratios against dexi-rs are per "
         "input, measured in the same process run.",
+        "Viewer: PairViewer.update of human -> allegro (subspace) with the Allegro hand's "
+        f"meshes along {s.viewer_frames} demo frames spread over the recording; median and p99 "
+        "over the updates that changed the scene (unchanged frames cost one comparison; their "
+        "median is in the JSON), into the in-memory scene and through a live meshcat server on "
+        "127.0.0.1 with no browser connected; the 30 fps budget is 33.3 ms per frame.",
         "Side by side: every method gets the same wrist -> thumb/index/middle/ring tip vectors "
         "in the hand frame (+z toward the middle finger, +y toward the thumb, x = y x z; for "
         "MediaPipe estimated per frame from the wrist, index MCP and middle MCP keypoints, the "
