@@ -42,6 +42,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from retarget.descriptor import Mount
 from retarget.errors import InputError, RetargetError, choice_list
+from retarget.transforms import inverse_transform, transform
 
 if TYPE_CHECKING:
     import mujoco
@@ -64,44 +65,6 @@ SOLVER = "daqp"
 
 class ArmError(RetargetError):
     """An arm-following setup is unusable: not an arm, not a hand, bad calibration file."""
-
-
-def rpy_matrix(rpy: ArrayLike) -> FloatArray:
-    """Rotation (3, 3) from URDF roll-pitch-yaw [rad]: R = Rz(yaw) Ry(pitch) Rx(roll)."""
-    r, p, y = (float(v) for v in np.asarray(rpy, dtype=float))
-    cr, sr, cp, sp, cy, sy = (
-        math.cos(r),
-        math.sin(r),
-        math.cos(p),
-        math.sin(p),
-        math.cos(y),
-        math.sin(y),
-    )
-    return np.array(
-        [
-            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-            [-sp, cp * sr, cp * cr],
-        ]
-    )
-
-
-def transform(xyz: ArrayLike = (0.0, 0.0, 0.0), rotation: ArrayLike | None = None) -> FloatArray:
-    """A 4x4 homogeneous transform from a translation [m] and a (3, 3) rotation."""
-    out = np.eye(4)
-    out[:3, 3] = np.asarray(xyz, dtype=float)
-    if rotation is not None:
-        out[:3, :3] = np.asarray(rotation, dtype=float)
-    return out
-
-
-def inverse_transform(T: FloatArray) -> FloatArray:
-    """The inverse of a rigid 4x4 transform."""
-    out = np.eye(4)
-    rt = T[:3, :3].T
-    out[:3, :3] = rt
-    out[:3, 3] = -rt @ T[:3, 3]
-    return out
 
 
 def rotation_angle(R: FloatArray) -> float:

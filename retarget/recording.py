@@ -276,6 +276,18 @@ def check_writable(path: str | Path) -> None:
         raise OutputError(f"{path}: the folder {path.parent} is not writable")
 
 
+def check_output_recording(path: str | Path) -> Path:
+    """The path of a recording to write: a known format (.csv, .npz) in a writable folder."""
+    path = Path(path)
+    if path.suffix.lower() not in FORMATS:
+        raise RecordingError(
+            f"{path}: unknown output format {path.suffix or '(no extension)'!r}; "
+            f"accepted: {', '.join(FORMATS)}"
+        )
+    check_writable(path)
+    return path
+
+
 def refuse_overwriting(output: str | Path, *inputs: str | Path | None) -> None:
     """Raise :class:`~retarget.errors.OutputError` when ``output`` is one of the ``inputs``."""
     target = Path(output).resolve()

@@ -16,15 +16,13 @@ from retarget.arm import (
     ArmFollower,
     ArmHandModel,
     FrameCalibration,
-    inverse_transform,
     load_frame_calibration,
     rotation_angle,
-    rpy_matrix,
-    transform,
 )
 from retarget.descriptor import Mount
 from retarget.errors import InputError
 from retarget.registry import find_descriptor, hand_names
+from retarget.transforms import inverse_transform, rpy_matrix, transform
 
 HANDS = [name for name in hand_names() if find_descriptor(name).kind == "hand"]
 

@@ -9,11 +9,12 @@ import numpy as np
 import pytest
 
 import retarget
-from retarget.arm import ArmFollower, inverse_transform
+from retarget.arm import ArmFollower
 from retarget.cli.main import main
 from retarget.poses import COLUMNS, read_poses, write_poses
 from retarget.recording import read_recording
 from retarget.resources import data_dir
+from retarget.transforms import inverse_transform
 
 DEMO_POSES = data_dir() / "demo_wrist_poses.csv"
 DEMO_GLOVE = data_dir() / "demo_human.csv"

@@ -7,7 +7,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from retarget.arm import rpy_matrix
 from retarget.poses import (
     PoseFileError,
     PoseStream,
@@ -18,6 +17,7 @@ from retarget.poses import (
 )
 from retarget.recording import read_recording
 from retarget.resources import data_dir
+from retarget.transforms import rpy_matrix
 
 
 def random_quats(n: int, seed: int) -> np.ndarray:

@@ -105,20 +105,15 @@ def run(args: argparse.Namespace) -> int:
     from retarget.errors import InputError, RecordingError
     from retarget.poses import read_poses
     from retarget.recording import (
-        FORMATS,
         Recording,
         atomic_path,
+        check_output_recording,
         check_writable,
         refuse_overwriting,
         write_recording,
     )
 
-    output = Path(args.output)
-    if output.suffix.lower() not in FORMATS:
-        raise RecordingError(
-            f"{output}: unknown output format {output.suffix or '(no extension)'!r}; "
-            f"accepted: {', '.join(FORMATS)}"
-        )
+    output = check_output_recording(args.output)
     errors_path = Path(args.errors) if args.errors else None
     if errors_path is not None and errors_path.suffix.lower() != ".csv":
         raise RecordingError(f"{errors_path}: --errors writes .csv, got {errors_path.suffix!r}")

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import time
-from pathlib import Path
 from typing import Any
 
 from retarget.cli.common import add_command
@@ -66,22 +65,16 @@ def register(subparsers: Any) -> None:
 def run(args: argparse.Namespace) -> int:
     """Map the recording and write the output atomically."""
     from retarget.api import mapping
-    from retarget.errors import MappingError, RecordingError
+    from retarget.errors import MappingError
     from retarget.recording import (
-        FORMATS,
         Recording,
-        check_writable,
+        check_output_recording,
         read_recording,
         refuse_overwriting,
         write_recording,
     )
 
-    output = Path(args.output)
-    if output.suffix.lower() not in FORMATS:
-        raise RecordingError(
-            f"{output}: unknown output format {output.suffix or '(no extension)'!r}; "
-            f"accepted: {', '.join(FORMATS)}"
-        )
+    output = check_output_recording(args.output)
     options: dict[str, Any] = {}
     if args.scale is not None:
         if args.method != "fingertip":
@@ -103,7 +96,6 @@ def run(args: argparse.Namespace) -> int:
             "joint values; keypoints carry fingertip positions)"
         )
     refuse_overwriting(output, args.input, args.calibration, getattr(args, "table", None))
-    check_writable(output)
     m = mapping(
         args.master,
         args.slave,

@@ -33,6 +33,7 @@ from retarget.descriptor import HUMAN_FINGERS
 from retarget.errors import InputError, MappingError, choice_list
 from retarget.kinematics import kinematics, mujoco_twin
 from retarget.mappings.base import FloatArray, Mapping, MappingResult, clamp_counts
+from retarget.transforms import rpy_matrix
 
 if TYPE_CHECKING:
     from retarget.hand import Hand
@@ -40,26 +41,6 @@ if TYPE_CHECKING:
 DEFAULT_SCALE = 1.5
 DEFAULT_FADE = 0.02  # [m]: fingertip error at which the posture pull is full (no huber_delta)
 _LIMIT_SLACK = 1e-6  # [rad or m]: limit overshoot of the QP solution that is not a clamp
-
-
-def rpy_matrix(rpy: ArrayLike) -> FloatArray:
-    """R = Rz(yaw) Ry(pitch) Rx(roll) (the URDF convention), rpy in radians."""
-    r, p, y = (float(v) for v in np.asarray(rpy, dtype=float).reshape(3))
-    cr, sr, cp, sp, cy, sy = (
-        math.cos(r),
-        math.sin(r),
-        math.cos(p),
-        math.sin(p),
-        math.cos(y),
-        math.sin(y),
-    )
-    return np.array(
-        [
-            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-            [-sp, cp * sr, cp * cr],
-        ]
-    )
 
 
 class FingertipIK:

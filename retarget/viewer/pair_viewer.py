@@ -254,8 +254,9 @@ class PairViewer:
     def _mount(self) -> FloatArray:
         """``T_flange_root`` of the slave: its descriptor's mount, or arm following's default
         (the same rule :class:`retarget.arm.ArmHandModel` uses)."""
-        from retarget.arm import DEFAULT_MOUNT, rpy_matrix, transform
+        from retarget.arm import DEFAULT_MOUNT
         from retarget.descriptor import Mount
+        from retarget.transforms import rpy_matrix, transform
 
         mount = self.slave.descriptor.mount
         if mount == Mount():
