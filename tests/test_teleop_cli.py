@@ -89,7 +89,10 @@ def test_teleop_with_arm_and_publisher(tmp_path: Path, capsys: pytest.CaptureFix
     ("argv", "message"),
     [
         (["--source", "bogus"], "unknown source 'bogus'"),
-        (["--source", "synthetic", "--rate", "0"], r"rate must be in \(0, 20000\] Hz"),
+        (
+            ["--source", "synthetic", "--rate", "0"],
+            r"--rate 0: give a loop rate in \(0, 20000\] Hz",
+        ),
         (["--source", "synthetic", "--pose-source", "synthetic"], "--pose-source needs --arm"),
         (["--source", "synthetic", "--arm", "sdh8"], "'sdh8' is a hand, not an arm"),
         (["--source", "replay:missing.csv"], "missing.csv: file not found"),
@@ -138,12 +141,15 @@ def test_viewer_sink_is_rate_limited(threaded: bool) -> None:
     m = retarget.mapping("human", "sdh8")
     viewer = FakeViewer()
     sink = ViewerSink(viewer, rate=20.0, threaded=threaded)
-    stats = TeleopLoop(m, SyntheticSource(m.master), [sink], rate=500.0).run(
-        duration=0.5, handle_signals=False
-    )
+    loop = TeleopLoop(m, SyntheticSource(m.master), [sink], rate=500.0)
+    loop.source.open(0.0)
+    for k in range(250):  # a fake clock: 0.5 s of 2 ms ticks
+        loop.step(k / 500.0)
+    sink.close()
     assert viewer.closed
-    assert 3 <= len(viewer.frames) <= 11
-    assert stats.steps > 100
+    # at most one update per 50 ms (t = 0, 0.05, ..., 0.45); the drawing thread shows the
+    # newest command when it is ready, so it may skip some
+    assert len(viewer.frames) == 10 if not threaded else 1 <= len(viewer.frames) <= 10
     q_master, q_slave = viewer.frames[-1]
     assert q_master.shape == (23,) and q_slave.shape == (8,)
 

@@ -124,8 +124,9 @@ def test_a_pose_without_good_frames_is_an_error(human) -> None:
 
 
 def test_capture_settings_are_checked(human) -> None:
-    with pytest.raises(CalibrationError, match="window > 0"):
-        capture_poses(ScriptedOperator(human), human, window=0)
+    for bad in ({"window": 0}, {"window": 1e9}, {"countdown": 31}, {"window": math.nan}):
+        with pytest.raises(CalibrationError, match=r"countdown 0..30 s, window in \(0, 30\] s"):
+            capture_poses(ScriptedOperator(human), human, **bad)  # type: ignore[arg-type]
 
 
 def test_calibrate_live_cli(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -171,3 +172,33 @@ def test_calibrate_cli_file_path_still_works_and_errors(
     assert "give either --poses FILE" in capsys.readouterr().err
     assert main(["calibrate", "--output", str(tmp_path / "z.json")]) == 2
     assert not any(tmp_path.glob("[xyz].json"))
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--window", "1e9"], r"--window 1e\+09: give more than 0 and at most 30 seconds"),
+        (["--window", "nan"], r"--window nan: give more than 0"),
+        (["--countdown", "100"], r"--countdown 100: give 0 to 30 seconds"),
+        (["--output", "/proc/cal.json"], r"/proc/cal.json: cannot write in the folder /proc"),
+        (["--poses-output", "/proc/p.csv"], r"/proc/p.csv: cannot write in the folder /proc"),
+        (["--poses-output", "NOWHERE/p.csv"], r"the folder .*missing does not exist"),
+        (["--poses-output", "p.npz"], r"p.npz: the captured poses are CSV"),
+    ],
+)
+def test_calibrate_live_checks_everything_before_the_session(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], argv: list[str], message: str
+) -> None:
+    import re
+
+    output = tmp_path / "cal.json"
+    argv = [
+        str(output) if a == "OUT" else a.replace("NOWHERE", str(tmp_path / "missing")) for a in argv
+    ]
+    if "--output" not in argv:
+        argv += ["--output", str(output)]
+    code = main(["calibrate", "--live", "--source", "synthetic", "--no-wait", *argv])
+    captured = capsys.readouterr()
+    assert code == 2 and re.search(message, captured.err), captured.err
+    assert "pose 1/5" not in captured.out  # refused before the first pose
+    assert list(tmp_path.iterdir()) == []

@@ -255,8 +255,9 @@ def test_loop_errors(sdh8_mapping) -> None:
         TeleopLoop(sdh8_mapping, source, rate=0)
     with pytest.raises(TeleopError, match="filter target 'master' unknown"):
         TeleopLoop(sdh8_mapping, source, filter_on="master")
-    with pytest.raises(TeleopError, match="duration must be > 0 s"):
-        TeleopLoop(sdh8_mapping, source).run(duration=-1)
+    for duration in (-1, 0, math.nan, math.inf):
+        with pytest.raises(TeleopError, match="duration must be a number of seconds > 0"):
+            TeleopLoop(sdh8_mapping, source).run(duration=duration)
     with pytest.raises(SourceError, match="unknown source 'glove'; sources: replay:FILE"):
         open_source("glove", sdh8_mapping.master)
     with pytest.raises(SourceError, match="needs --glove-calibration"):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 from typing import Any
@@ -71,7 +72,8 @@ def run(args: argparse.Namespace) -> int:
     from retarget.api import load_hand
     from retarget.calibration import calibrate, save_calibration
     from retarget.errors import CalibrationError
-    from retarget.recording import check_writable, refuse_overwriting
+    from retarget.recording import refuse_overwriting
+    from retarget.teleop.recorder import probe_writable
 
     if args.live == bool(args.poses):
         raise CalibrationError(
@@ -81,8 +83,29 @@ def run(args: argparse.Namespace) -> int:
         raise CalibrationError("--live needs --source SOURCE (e.g. synthetic, zmq://HOST:PORT)")
     if Path(args.output).suffix.lower() != ".json":
         raise CalibrationError(f"{args.output}: a calibration file is JSON; name it *.json")
-    refuse_overwriting(args.output, args.poses)
-    check_writable(args.output)
+    replayed = (
+        args.source[len("replay:") :] if args.source and args.source.startswith("replay:") else None
+    )
+    inputs = (args.poses, replayed, args.glove_calibration)
+    refuse_overwriting(args.output, *inputs)
+    probe_writable(args.output)
+    poses_output = None
+    if args.live:
+        from retarget.teleop.guided import MAX_COUNTDOWN_S, MAX_WINDOW_S, default_poses_path
+
+        if not 0 <= args.countdown <= MAX_COUNTDOWN_S:
+            raise CalibrationError(
+                f"--countdown {args.countdown}: give 0 to {MAX_COUNTDOWN_S} seconds"
+            )
+        if not (math.isfinite(args.window) and 0 < args.window <= MAX_WINDOW_S):
+            raise CalibrationError(
+                f"--window {args.window:g}: give more than 0 and at most {MAX_WINDOW_S:g} seconds"
+            )
+        poses_output = Path(args.poses_output or default_poses_path(args.output))
+        if poses_output.suffix.lower() != ".csv":
+            raise CalibrationError(f"{poses_output}: the captured poses are CSV; name it *.csv")
+        refuse_overwriting(poses_output, args.output, *inputs)
+        probe_writable(poses_output)
     hand = load_hand(args.hand, args.registry)
     if not args.live:
         calibration = calibrate(hand, args.poses)
@@ -91,8 +114,10 @@ def run(args: argparse.Namespace) -> int:
         print(f"wrote {args.output}")
         return 0
 
-    from retarget.teleop.guided import calibrate_captures, capture_poses, default_poses_path
+    from retarget.teleop.guided import calibrate_captures, capture_poses
     from retarget.teleop.sources import open_source
+
+    assert poses_output is not None
 
     source = open_source(
         args.source,
@@ -115,7 +140,6 @@ def run(args: argparse.Namespace) -> int:
         window=args.window,
         wait=wait if interactive else None,
     )
-    poses_output = args.poses_output or default_poses_path(args.output)
     calibration = calibrate_captures(captures, hand, args.output, poses_output)
     print("captured poses (subspace coordinates with the new calibration):")
     calibrated = hand.with_calibration(calibration)

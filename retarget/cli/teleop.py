@@ -104,6 +104,56 @@ def _output_suffix(path: str, option: str) -> None:
         )
 
 
+def _replay_file(spec: str | None) -> str | None:
+    """The file of a ``replay:FILE`` source spec (else None)."""
+    if spec and spec.startswith("replay:") and len(spec) > len("replay:"):
+        return spec[len("replay:") :]
+    return None
+
+
+def _check_options(args: argparse.Namespace) -> None:
+    """Every check that needs no hand or device, before anything is built or written."""
+    import math
+
+    from retarget.recording import refuse_overwriting
+    from retarget.teleop.errors import TeleopError
+    from retarget.teleop.recorder import probe_writable
+
+    if args.pose_source and not args.arm:
+        raise TeleopError("--pose-source needs --arm (the arm that follows the wrist)")
+    if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
+        raise TeleopError(f"--duration {args.duration:g}: give a number of seconds > 0")
+    if not (math.isfinite(args.rate) and 0 < args.rate <= 20000):
+        raise TeleopError(f"--rate {args.rate:g}: give a loop rate in (0, 20000] Hz")
+    if args.max_bytes <= 0:
+        raise TeleopError(f"--max-bytes {args.max_bytes}: give a message size limit > 0 bytes")
+    if not (math.isfinite(args.view_rate) and args.view_rate > 0):
+        raise TeleopError(f"--view-rate {args.view_rate:g}: give updates per second > 0")
+    if args.view_port is not None and not 1 <= args.view_port <= 65535:
+        raise TeleopError(
+            f"--view-port {args.view_port}: not a TCP port; give a number from 1 to 65535"
+        )
+    inputs = [
+        _replay_file(args.source),
+        _replay_file(args.pose_source),
+        args.calibration,
+        args.glove_calibration,
+    ]
+    outputs = [
+        (o, p) for o, p in (("--record", args.record), ("--record-input", args.record_input)) if p
+    ]
+    for option, path in outputs:
+        _output_suffix(path, option)
+        refuse_overwriting(path, *inputs)
+        probe_writable(path)
+    if len(outputs) == 2:
+        (_, first), (_, second) = outputs
+        if Path(first).resolve() == Path(second).resolve():
+            raise TeleopError(
+                f"--record and --record-input are the same file {first}; give two paths"
+            )
+
+
 def run(args: argparse.Namespace) -> int:
     """Build the loop from the options, run it, print the statistics."""
     from retarget.api import load_hand, mapping
@@ -114,11 +164,7 @@ def run(args: argparse.Namespace) -> int:
     from retarget.teleop.sinks import RecordingSink, Sink, ViewerSink, ZmqPublisher
     from retarget.teleop.sources import Source, open_pose_source, open_source
 
-    for option, path in (("--record", args.record), ("--record-input", args.record_input)):
-        if path:
-            _output_suffix(path, option)
-    if args.pose_source and not args.arm:
-        raise TeleopError("--pose-source needs --arm (the arm that follows the wrist)")
+    _check_options(args)
     m = mapping(
         args.master,
         args.slave,
@@ -180,14 +226,19 @@ def run(args: argparse.Namespace) -> int:
                 from retarget.viewer import PairViewer
             except ImportError as exc:  # pragma: no cover - the viewer ships with the package
                 raise TeleopError(f"--view: the viewer is not available: {exc}") from None
-            viewer = PairViewer.serve(
-                m.master,
-                m.slave,
-                host=args.view_host,
-                port=args.view_port,
-                method=m.method,
-                arm=follower.arm if follower is not None else None,
-            )
+            from retarget.viewer import ViewerError
+
+            try:
+                viewer = PairViewer.serve(
+                    m.master,
+                    m.slave,
+                    host=args.view_host,
+                    port=args.view_port,
+                    method=m.method,
+                    arm=follower.arm if follower is not None else None,
+                )
+            except ViewerError as exc:  # the viewer names its own option; ours is --view-port
+                raise ViewerError(str(exc).replace("--port", "--view-port")) from None
             print(f"viewer: {viewer.url}", flush=True)
             sinks.append(ViewerSink(viewer, rate=args.view_rate))
         if args.record:
@@ -196,9 +247,10 @@ def run(args: argparse.Namespace) -> int:
             sinks.append(RecordingSink(args.record_input, m.master.joint_names, what="input"))
     except BaseException:
         for sink in sinks:  # no partial output when setting up fails
-            sink.close()
             if isinstance(sink, RecordingSink):
-                sink.path.unlink(missing_ok=True)
+                sink.discard()
+            else:
+                sink.close()
         raise
     loop.sinks.extend(sinks)
     label = f"{m.master.name} -> {m.slave.name} ({m.method})" + (
@@ -209,8 +261,10 @@ def run(args: argparse.Namespace) -> int:
 
         print(KeyboardSource.HELP, file=sys.stderr)
     print(f"teleop {label} from {args.source} at {args.rate:g} Hz", flush=True)
-    stats = loop.run(duration=args.duration)
+    stats = loop.run(duration=args.duration)  # discards the recordings if it fails at once
     print(stats.summary())
+    for warning in stats.warnings:
+        print(f"retarget teleop: warning: {warning}", file=sys.stderr)
     for path in (args.record, args.record_input):
         if path:
             print(f"wrote {path} (statistics in {path}.stats.json)")

@@ -18,6 +18,7 @@ milliseconds.
 
 from __future__ import annotations
 
+import math
 import tempfile
 import time
 from collections.abc import Callable
@@ -38,6 +39,9 @@ if TYPE_CHECKING:
     from retarget.teleop.sources import Source
 
 FloatArray = NDArray[np.float64]
+#: the longest countdown before a pose window and the longest window [s]
+MAX_COUNTDOWN_S = 30
+MAX_WINDOW_S = 30.0
 INSTRUCTIONS: dict[str, str] = {
     "spread_min_size_max": "fingers together, hand wide open (as around the largest object)",
     "spread_max": "spread the fingers as far as they go",
@@ -78,10 +82,16 @@ def capture_poses(
     ready (e.g. waits for Enter); ``countdown`` [s, whole seconds]; ``window`` [s] of frames
     averaged, polled at ``rate`` [Hz]; ``margin``: see :class:`InputGuard`.
     """
-    if countdown < 0 or not window > 0 or not rate > 0:
+    if not (
+        0 <= countdown <= MAX_COUNTDOWN_S
+        and 0 < window <= MAX_WINDOW_S
+        and 0 < rate <= 10000
+        and math.isfinite(window)
+    ):
         raise CalibrationError(
-            f"guided calibration: countdown >= 0, window > 0 and rate > 0 needed, got "
-            f"{countdown}, {window}, {rate}"
+            f"guided calibration: countdown 0..{MAX_COUNTDOWN_S} s, window in (0, "
+            f"{MAX_WINDOW_S:g}] s and rate in (0, 10000] Hz needed, got {countdown}, "
+            f"{window:g}, {rate:g}"
         )
     guard = InputGuard(hand, margin)
     captures: list[PoseCapture] = []

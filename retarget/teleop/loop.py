@@ -117,6 +117,11 @@ class Durations:
         return self.total / self.count if self.count else math.nan
 
 
+def _rounded_ms(durations: Durations, q: float) -> float | None:
+    """A percentile [ms] for the JSON statistics; None (JSON null) without samples."""
+    return round(durations.percentile_ms(q), 6) if durations.count else None
+
+
 def _recent_ms(values: deque[float], q: float) -> float:
     return float(np.percentile(values, q) * 1e3) if values else math.nan
 
@@ -153,6 +158,7 @@ class LoopStats:
     arm_steps: int = 0
     stopped_by: str = ""
     setup: dict[str, Any] = field(default_factory=dict)
+    warnings: list[str] = field(default_factory=list)
 
     @property
     def achieved_rate(self) -> float:
@@ -176,11 +182,11 @@ class LoopStats:
             "achieved_rate_hz": round(self.achieved_rate, 3),
             "steps": self.steps,
             "elapsed_s": round(self.elapsed, 6),
-            "latency_p50_ms": round(self.latency.percentile_ms(50), 6),
-            "latency_p99_ms": round(self.latency.percentile_ms(99), 6),
-            "latency_max_ms": round(self.latency.percentile_ms(100), 6),
-            "compute_p50_ms": round(self.compute.percentile_ms(50), 6),
-            "compute_p99_ms": round(self.compute.percentile_ms(99), 6),
+            "latency_p50_ms": _rounded_ms(self.latency, 50),
+            "latency_p99_ms": _rounded_ms(self.latency, 99),
+            "latency_max_ms": _rounded_ms(self.latency, 100),
+            "compute_p50_ms": _rounded_ms(self.compute, 50),
+            "compute_p99_ms": _rounded_ms(self.compute, 99),
             "frames": self.frames,
             "dropped": self.dropped,
             "rejected": dict(self.rejected),
@@ -196,14 +202,19 @@ class LoopStats:
             "source": dict(self.source),
             "stopped_by": self.stopped_by,
             "setup": dict(self.setup),
+            "warnings": list(self.warnings),
         }
 
     def status_line(self, t: float, state: str) -> str:
         """The live one-line status."""
         window = self.latency.recent
+        latency = (
+            f"latency p50 {_recent_ms(window, 50):6.3f} ms p99 {_recent_ms(window, 99):6.3f} ms"
+            if window
+            else "latency: no frames yet"
+        )
         return (
-            f"t {t:7.2f} s | {self.achieved_rate:7.1f} Hz | latency p50 "
-            f"{_recent_ms(window, 50):6.3f} ms p99 {_recent_ms(window, 99):6.3f} ms"
+            f"t {t:7.2f} s | {self.achieved_rate:7.1f} Hz | {latency}"
             f" | frames {self.frames} dropped {self.dropped} rejected {self.rejected_total}"
             f" | clamps {self.mapping_clamps + self.limit_clamps} velocity {self.velocity_clamps}"
             f" | {state}"
@@ -215,9 +226,18 @@ class LoopStats:
         lines = [
             f"ran {self.steps} ticks in {self.elapsed:.3f} s: {j['achieved_rate_hz']:.1f} Hz "
             f"(target {self.rate:g} Hz, {self.overruns} overruns)",
-            f"latency input -> command: p50 {j['latency_p50_ms']:.3f} ms, p99 "
-            f"{j['latency_p99_ms']:.3f} ms, max {j['latency_max_ms']:.3f} ms; compute per tick "
-            f"p50 {j['compute_p50_ms']:.3f} ms, p99 {j['compute_p99_ms']:.3f} ms",
+            (
+                f"latency input -> command: p50 {j['latency_p50_ms']:.3f} ms, p99 "
+                f"{j['latency_p99_ms']:.3f} ms, max {j['latency_max_ms']:.3f} ms"
+                if self.latency.count
+                else "latency input -> command: no frames"
+            )
+            + (
+                f"; compute per tick p50 {j['compute_p50_ms']:.3f} ms, p99 "
+                f"{j['compute_p99_ms']:.3f} ms"
+                if self.compute.count
+                else "; no ticks"
+            ),
             f"frames {self.frames}, dropped {self.dropped}, rejected {self.rejected_total}"
             + (
                 " (" + ", ".join(f"{k} {v}" for k, v in self.rejected.items() if v) + ")"
@@ -498,20 +518,27 @@ class TeleopLoop:
         handle_signals: bool = True,
         stop_when_finished: bool = True,
     ) -> LoopStats:
-        """Run until stopped (module docstring); returns the statistics."""
-        if duration is not None and not duration > 0:
-            raise TeleopError(f"duration must be > 0 s, got {duration}")
+        """Run until stopped (module docstring); returns the statistics.
+
+        If it fails before its first tick (a bad ``duration``, a source that cannot open, no
+        real-time permission), sinks with a ``discard`` method (recordings) are discarded
+        instead of closed: no partial recording is left behind."""
         previous: dict[signal.Signals, Any] = {}
-        if handle_signals and threading.current_thread() is threading.main_thread():
-            for signum in (signal.SIGINT, signal.SIGTERM):
-                previous[signum] = signal.signal(signum, self._on_signal)
-        self._stop.clear()
-        restore = self._enter_realtime()
-        self._perf0 = time.perf_counter()
-        self._wall0 = time.time()
+        restore: Callable[[], None] | None = None
         stats = self.stats
         opened: list[Source] = []
         try:
+            if duration is not None and not (duration > 0 and math.isfinite(duration)):
+                raise TeleopError(f"duration must be a number of seconds > 0, got {duration}")
+            if max_steps is not None and max_steps < 0:
+                raise TeleopError(f"max_steps must be >= 0, got {max_steps}")
+            if handle_signals and threading.current_thread() is threading.main_thread():
+                for signum in (signal.SIGINT, signal.SIGTERM):
+                    previous[signum] = signal.signal(signum, self._on_signal)
+            self._stop.clear()
+            restore = self._enter_realtime()
+            self._perf0 = time.perf_counter()
+            self._wall0 = time.time()
             for src in (self.source, self.pose_source):
                 if src is not None:
                     src.open(self.wall())
@@ -544,11 +571,14 @@ class TeleopLoop:
                 if stop_when_finished and self.source.finished:
                     stats.stopped_by = "source finished"
                     break
-                if self.status is not None and done >= next_status:
+                if done >= next_status:
                     next_status = done + self.status_period
-                    self._collect()
-                    self.status.write("\r" + stats.status_line(t, self.safety.state))
-                    self.status.flush()
+                    for sink in self.sinks:
+                        self._take_warnings(sink)
+                    if self.status is not None:
+                        self._collect()
+                        self.status.write("\r" + stats.status_line(t, self.safety.state))
+                        self.status.flush()
         finally:
             if restore is not None:
                 restore()
@@ -564,15 +594,34 @@ class TeleopLoop:
                     src.close()
                 except Exception as exc:  # close everything, report the first failure
                     errors.append(exc)
-            summary = stats.to_json()
-            for sink in self.sinks:
-                try:
-                    sink.close(summary)
-                except Exception as exc:
-                    errors.append(exc)
+            failed_early = sys.exc_info()[0] is not None and stats.steps == 0
+            # sinks that save the statistics close last, with every other sink's warnings
+            for saving in (False, True):
+                summary = stats.to_json()
+                for sink in self.sinks:
+                    if bool(getattr(sink, "saves_stats", False)) != saving:
+                        continue
+                    discard = getattr(sink, "discard", None)
+                    try:
+                        if failed_early and callable(discard):
+                            discard()
+                        else:
+                            sink.close(summary)
+                    except Exception as exc:
+                        errors.append(exc)
+                    self._take_warnings(sink)
             if errors and sys.exc_info()[0] is None:
                 raise errors[0]
         return stats
+
+    def _take_warnings(self, sink: Sink) -> None:
+        """Keep a sink's new warnings in the statistics; show them on the status stream."""
+        take = getattr(sink, "take_warnings", None)
+        for text in take() if callable(take) else ():
+            self.stats.warnings.append(text)
+            if self.status is not None:
+                self.status.write(f"\nwarning: {text}\n")
+                self.status.flush()
 
     def _on_signal(self, signum: int, _frame: object) -> None:
         self.stats.stopped_by = signal.Signals(signum).name

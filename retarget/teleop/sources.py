@@ -334,6 +334,8 @@ class ZmqSource(Source):
         bind: bool = False,
     ) -> None:
         super().__init__()
+        if not max_bytes > 0:
+            raise SourceError(f"zmq source {address}: max_bytes must be > 0, got {max_bytes}")
         self.address = address
         self.names = tuple(names)
         self.max_bytes = max_bytes
@@ -787,6 +789,17 @@ def load_replay(
     return Recording(q=q, joint_names=master.joint_names, time=device.time, source=str(path))
 
 
+def zmq_address(spec: str, what: str = "source") -> str:
+    """The ZeroMQ address ``tcp://HOST:PORT`` of a ``zmq://HOST:PORT`` spec; the port must be
+    1-65535."""
+    host, _, port = spec.partition("://")[2].rpartition(":")
+    if not host or not port.isdigit():
+        raise SourceError(f"{what} {spec!r}: expected zmq://HOST:PORT")
+    if not 1 <= int(port) <= 65535:
+        raise SourceError(f"{what} {spec!r}: port {port} is not a TCP port; give 1 to 65535")
+    return f"tcp://{host}:{int(port)}"
+
+
 def open_source(
     spec: str,
     master: Hand,
@@ -814,10 +827,8 @@ def open_source(
         lay = load_layout(layout) if layout else None
         return ReplaySource(load_replay(rest, master, lay), master, speed=speed)
     if kind == "zmq" and rest.startswith("//"):
-        host, _, port = rest[2:].rpartition(":")
-        if not host or not port.isdigit():
-            raise SourceError(f"source {spec!r}: expected zmq://HOST:PORT")
-        return ZmqSource(f"tcp://{host}:{port}", master.joint_names, max_bytes, pose_only)
+        address = zmq_address(spec, "source")
+        return ZmqSource(address, master.joint_names, max_bytes, pose_only)
     if kind == "serial" and rest:
         from retarget.teleop.cyberglove import load_glove_calibration
 
@@ -850,10 +861,7 @@ def open_pose_source(spec: str, speed: float = 1.0, max_bytes: int = MAX_BYTES) 
 
         return PoseReplaySource(read_poses(rest), speed=speed)
     if kind == "zmq" and rest.startswith("//"):
-        host, _, port = rest[2:].rpartition(":")
-        if not host or not port.isdigit():
-            raise SourceError(f"pose source {spec!r}: expected zmq://HOST:PORT")
-        return ZmqSource(f"tcp://{host}:{port}", (), max_bytes, pose_only=True)
+        return ZmqSource(zmq_address(spec, "pose source"), (), max_bytes, pose_only=True)
     raise SourceError(f"unknown pose source {spec!r}; pose sources: {', '.join(POSE_SOURCE_KINDS)}")
 
 

@@ -67,6 +67,16 @@ class ZmqWindow:
         self._socket.setsockopt(zmq.RCVTIMEO, REPLY_TIMEOUT_MS)
         self._socket.setsockopt(zmq.LINGER, 0)
         self._socket.connect(zmq_url)
+        self.timeout_s = REPLY_TIMEOUT_MS / 1000
+
+    def set_timeout(self, seconds: float) -> None:
+        """Wait at most ``seconds`` for each reply (default :data:`REPLY_TIMEOUT_MS`); a live
+        sink uses a short one so that a dead server is noticed quickly. Call it from the
+        thread that uses the window."""
+        import zmq
+
+        self._socket.setsockopt(zmq.RCVTIMEO, max(1, round(seconds * 1000)))
+        self.timeout_s = seconds
 
     def _receive(self) -> bytes:
         import zmq
@@ -76,7 +86,7 @@ class ZmqWindow:
         except zmq.error.Again:
             raise ViewerError(
                 f"the meshcat server at {self.zmq_url} did not answer within "
-                f"{REPLY_TIMEOUT_MS / 1000:.0f} s; it has stopped or is overloaded"
+                f"{self.timeout_s:g} s; it has stopped or is overloaded"
             ) from None
         return reply[-1]
 
