@@ -52,6 +52,8 @@ def main(steps: int | None = None, view: bool = False) -> None:
         loop = TeleopLoop(mapping, FaultySource(mapping.master), sinks, rate=100.0)
         stats = loop.run(max_steps=steps if steps is not None else 300)
         print(stats.summary())
+        for warning in stats.warnings:  # e.g. the viewer's server went away
+            print(f"warning: {warning}")
         recording = read_recording(path)
         q = recording.q
         print(

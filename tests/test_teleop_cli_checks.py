@@ -234,3 +234,74 @@ def test_zmq_window_reply_timeout() -> None:
     finally:
         window.close()
         silent.close()
+
+
+def test_teleop_arm_ignores_a_wrist_pose_far_away(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from retarget.recording import read_recording
+
+    poses = tmp_path / "poses.csv"
+    rows = ["time,x,y,z,qx,qy,qz,qw"]
+    for k in range(40):
+        x = {10: 5.0, 11: 1e6}.get(k, 0.45)  # two absurd samples: 5 m and 1e6 m away
+        rows.append(f"{k * 0.01:.2f},{x},0.1,1.05,1,0,0,0")
+    poses.write_text("\n".join(rows) + "\n")
+    human = retarget.load_hand("human")
+    master = tmp_path / "master.csv"  # 40 frames: one per tick (speed 0), then the run ends
+    write_recording(
+        master,
+        retarget.recording.Recording(
+            q=np.tile(human.origin, (40, 1)), joint_names=human.joint_names
+        ),
+    )
+    record = tmp_path / "arm.csv"
+    code, _, err = run_cli(capsys, "teleop", "--to", "sdh8", "--source", f"replay:{master}",
+                           "--arm", "ur5", "--pose-source", f"replay:{poses}",
+                           "--replay-speed", "0", "--rate", "100",
+                           "--wrist-workspace", "1.5", "--record", str(record),
+                           "--quiet")  # fmt: skip
+    assert code == 0, err
+    stats = json.loads((tmp_path / "arm.csv.stats.json").read_text())
+    assert stats["rejected"]["wrist_workspace"] == 2
+    assert stats["rejected"]["wrist_jump"] == 1  # back from 1e6 m: one more sample refused
+    assert stats["setup"]["safety"]["wrist_workspace"] == 1.5
+    arm = read_recording(record).q[:, :6]
+    assert np.abs(arm - arm[0]).max() < 1e-6  # the wrist never really moved: neither did the arm
+
+
+def test_killing_the_viewer_server_mid_run_is_a_warning(tmp_path: Path) -> None:
+    """The reviewer's reproducer: SIGKILL the meshcat server child while teleop --view runs.
+    Before the fix the process could abort in ZeroMQ (rc 134, no statistics)."""
+    import os
+    import signal
+    import subprocess
+    import sys
+
+    record = tmp_path / "vk.csv"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "retarget.cli.main", "teleop", "--to", "sdh8", "--source",
+         "synthetic", "--record", str(record), "--view", "--quiet", "--duration", "3"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        assert proc.stdout is not None
+        line = proc.stdout.readline()  # "viewer: URL" once the server is up
+        assert line.startswith("viewer: "), line
+        children = Path(f"/proc/{proc.pid}/task/{proc.pid}/children").read_text().split()
+        servers = [
+            int(c)
+            for c in children
+            if b"retarget.viewer.server" in Path(f"/proc/{c}/cmdline").read_bytes()
+        ]
+        assert len(servers) == 1
+        os.kill(servers[0], signal.SIGKILL)
+        _out, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 0, err
+    assert "retarget teleop: warning: viewer: update failed" in err
+    stats = json.loads((tmp_path / "vk.csv.stats.json").read_text())
+    assert stats["stopped_by"] == "duration" and "viewer: update failed" in stats["warnings"][0]

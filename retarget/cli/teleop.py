@@ -80,6 +80,22 @@ def register(subparsers: Any) -> None:
     p.add_argument(
         "--input-margin", type=float, default=0.5, help="reject values this far past limits"
     )
+    p.add_argument(
+        "--wrist-workspace",
+        type=float,
+        default=2.0,
+        metavar="M",
+        help="with --arm: reject wrist poses farther than M metres (per axis) from the first "
+        "one (default 2)",
+    )
+    p.add_argument(
+        "--wrist-jump",
+        type=float,
+        default=0.1,
+        metavar="M",
+        help="with --arm: reject a wrist pose that moved more than M metres since the previous "
+        "one (default 0.1); the arm holds, then catches up at --safe-speed",
+    )
     p.add_argument("--max-bytes", type=int, default=65536, help="largest network message")
     p.add_argument(
         "--realtime",
@@ -178,6 +194,8 @@ def run(args: argparse.Namespace) -> int:
         stale_after=args.stale_after,
         safe_after=args.safe_after,
         safe_speed=args.safe_speed,
+        wrist_workspace=args.wrist_workspace,
+        wrist_jump=args.wrist_jump,
     )
     smoothing = make_filter(args.filter, args.cutoff, args.min_cutoff, args.beta)
     source: Source = open_source(

@@ -17,7 +17,16 @@ counted for every tick that used a new good frame.
 :meth:`TeleopLoop.run` stops after ``duration`` [s] or ``max_steps``, when the source is
 finished (a replay at its end, ``x`` on the keyboard), on :meth:`TeleopLoop.stop`, or on
 SIGINT / SIGTERM (when run from the main thread); in every case it closes the sources and
-closes the sinks with the statistics (a recording sink flushes and saves them).
+closes the sinks with the statistics (a recording sink flushes and saves them; sinks that
+save statistics close last). A run that fails before its first tick discards the
+recordings instead (no partial file). A sink's non-fatal problems (a viewer whose server went
+away) are collected as ``warnings`` in the statistics and never stop the loop.
+
+No non-finite value reaches a sink: a NaN/Inf input frame is rejected by the input guard, a
+NaN/Inf mapping result or arm step is counted (``mapping_non_finite``, ``arm_non_finite``) and
+not followed, and a last check before the sinks holds the previous command
+(``command_non_finite``). Wrist poses pass the guard's workspace and jump checks
+(:meth:`~retarget.teleop.safety.InputGuard.check_wrist`).
 """
 
 from __future__ import annotations
