@@ -29,7 +29,6 @@ the tracker's frame. Calibration (see :class:`FrameCalibration`):
 
 from __future__ import annotations
 
-import json
 import math
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
@@ -42,6 +41,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from retarget.descriptor import Mount
 from retarget.errors import InputError, RetargetError, choice_list
+from retarget.files import read_json
 from retarget.transforms import inverse_transform, transform
 
 if TYPE_CHECKING:
@@ -329,12 +329,7 @@ def load_frame_calibration(path: str | Path) -> FrameCalibration:
     """
     path = Path(path)
     source = str(path)
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ArmError(f"{source}: calibration file not found") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise ArmError(f"{source}: not valid JSON: {exc}") from None
+    data = read_json(path, ArmError, "frame calibration file")
     keys = ("T_base_tracker", "T_wrist_palm")
     if not isinstance(data, dict) or "T_base_tracker" not in data or set(data) - set(keys):
         raise ArmError(

@@ -25,7 +25,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from retarget.errors import CalibrationError, RecordingError
-from retarget.recording import atomic_path, read_recording
+from retarget.files import atomic_path, read_json
+from retarget.recording import read_recording
 from retarget.subspace import AXES, delta_from_poses
 
 if TYPE_CHECKING:
@@ -158,12 +159,7 @@ def save_calibration(calibration: Calibration, path: str | Path) -> None:
 def load_calibration(path: str | Path) -> Calibration:
     """Read a calibration JSON file written by :func:`save_calibration`."""
     path = Path(path)
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise CalibrationError(f"calibration file not found: {path}") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise CalibrationError(f"{path}: not a calibration JSON file: {exc}") from None
+    data = read_json(path, CalibrationError, "calibration file")
     if not isinstance(data, dict) or data.get("format") != FORMAT:
         raise CalibrationError(
             f'{path}: not a retarget calibration (expected "format": "{FORMAT}"); write one '

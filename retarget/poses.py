@@ -21,7 +21,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from retarget.errors import InputError, close_matches
-from retarget.recording import atomic_path
+from retarget.files import atomic_path
 
 FloatArray = NDArray[np.float64]
 

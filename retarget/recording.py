@@ -12,10 +12,7 @@ from __future__ import annotations
 import csv
 import io
 import math
-import os
-import tempfile
-from collections.abc import Iterator, Sequence
-from contextlib import contextmanager
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, TextIO
@@ -23,7 +20,8 @@ from typing import TYPE_CHECKING, TextIO
 import numpy as np
 from numpy.typing import NDArray
 
-from retarget.errors import OutputError, RecordingError, choice_list
+from retarget.errors import RecordingError, choice_list
+from retarget.files import atomic_path, check_writable
 
 if TYPE_CHECKING:
     from retarget.hand import Hand
@@ -223,59 +221,6 @@ def read_recording(path: str | Path) -> Recording:
     )
 
 
-@contextmanager
-def atomic_path(path: Path, make_parents: bool = False) -> Iterator[Path]:
-    """Yield a temporary path beside ``path``; on success it replaces ``path``, on error it is
-    removed, so no partial output file is ever left behind.
-
-    The finished file gets the usual permissions (0666 less the umask). A missing parent folder
-    is an :class:`~retarget.errors.OutputError` unless ``make_parents`` (registry folders); so are
-    a target that is a folder and any operating-system refusal (permissions, read-only places).
-    """
-    path = Path(path)
-    if not make_parents or path.parent.is_dir():
-        check_writable(path)
-    else:
-        if path.parent.exists():
-            raise OutputError(f"{path}: {path.parent} is not a folder")
-        try:
-            path.parent.mkdir(parents=True, exist_ok=True)
-        except OSError as exc:
-            raise OutputError(
-                f"{path}: cannot create the folder {path.parent}: {exc.strerror}"
-            ) from None
-    try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix, dir=path.parent)
-    except OSError as exc:
-        raise OutputError(f"{path}: cannot write here: {exc.strerror}") from None
-    os.close(fd)
-    tmp_path = Path(tmp)
-    try:
-        try:
-            yield tmp_path
-            umask = os.umask(0)
-            os.umask(umask)
-            os.chmod(tmp_path, 0o666 & ~umask)
-            os.replace(tmp_path, path)
-        except OSError as exc:
-            raise OutputError(f"{path}: cannot write: {exc.strerror or exc}") from None
-    finally:
-        if tmp_path.exists():
-            tmp_path.unlink()
-
-
-def check_writable(path: str | Path) -> None:
-    """Raise :class:`~retarget.errors.OutputError` unless a file could be written at ``path``
-    (checked before long work, so that it does not end in a refusal)."""
-    path = Path(path)
-    if path.is_dir():
-        raise OutputError(f"{path}: is a folder; give a file path")
-    if not path.parent.is_dir():
-        raise OutputError(f"{path}: the folder {path.parent} does not exist")
-    if not os.access(path.parent, os.W_OK):
-        raise OutputError(f"{path}: the folder {path.parent} is not writable")
-
-
 def check_output_recording(path: str | Path) -> Path:
     """The path of a recording to write: a known format (.csv, .npz) in a writable folder."""
     path = Path(path)
@@ -286,16 +231,6 @@ def check_output_recording(path: str | Path) -> Path:
         )
     check_writable(path)
     return path
-
-
-def refuse_overwriting(output: str | Path, *inputs: str | Path | None) -> None:
-    """Raise :class:`~retarget.errors.OutputError` when ``output`` is one of the ``inputs``."""
-    target = Path(output).resolve()
-    for item in inputs:
-        if item is not None and Path(item).resolve() == target:
-            raise OutputError(
-                f"{output}: the output would overwrite the input {item}; choose another output path"
-            )
 
 
 def format_csv(

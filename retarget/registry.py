@@ -19,7 +19,7 @@ from pathlib import Path
 
 from retarget.descriptor import HandDescriptor, descriptor_to_toml, load_descriptor
 from retarget.errors import RegistryError, UnknownHandError, choice_list, close_matches
-from retarget.recording import atomic_path
+from retarget.files import atomic_path
 from retarget.resources import robots_dir
 from retarget.subspace import AXES, TAGS
 

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from retarget.errors import XmlImportError
-from retarget.recording import atomic_path
+from retarget.files import atomic_path
 from retarget.registry import RegistryArg, descriptor_paths, writable_folder
 from retarget.subspace import AXES
 

@@ -246,7 +246,7 @@ def test_bad_poses_and_configurations() -> None:
 @pytest.mark.parametrize(
     ("content", "match"),
     [
-        ("{", "not valid JSON"),
+        ("{", "not a JSON frame calibration file"),
         ('{"T_wrist_palm": {}}', "with 'T_base_tracker'"),
         ('{"T_base_tracker": {"xyz": [1, 2]}}', "must be .*finite numbers"),
         ('{"T_base_tracker": {"xyz": [0, 0, 0], "quat_xyzw": [0, 0, 0, 2]}}', "norm 2"),

@@ -211,3 +211,12 @@ def test_import_into_a_relative_registry(tmp_path: Path, monkeypatch: pytest.Mon
     import_xml(xml, registry="reg")
     monkeypatch.chdir("/")
     assert retarget.load_hand("rel", registry=tmp_path / "reg").joint_names == ("j0",)
+
+
+def test_json_inputs_that_are_folders(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    folder = tmp_path / "cal.json"
+    folder.mkdir()
+    with pytest.raises(CalibrationError, match=r"cal.json: is a folder, not a calibration file"):
+        retarget.mapping("human", "sdh8", calibration=folder)
+    code, err = run(capsys, *map_args(str(tmp_path / "o.csv"), "--calibration", str(folder)))
+    assert code == 2 and "is a folder" in err

@@ -171,7 +171,7 @@ def test_calibration_file_round_trip_and_errors(tmp_path: Path) -> None:
     with pytest.raises(GloveCalibrationError, match="unknown sensor 'palm_arc'"):
         load_glove_calibration(path, cal.sensors)
     path.write_text("{")
-    with pytest.raises(GloveCalibrationError, match="not a JSON file"):
+    with pytest.raises(GloveCalibrationError, match="not a JSON glove calibration file"):
         load_glove_calibration(path, cal.sensors)
     with pytest.raises(GloveCalibrationError, match="not found"):
         load_glove_calibration(tmp_path / "missing.json", cal.sensors)

@@ -72,8 +72,7 @@ def run(args: argparse.Namespace) -> int:
     from retarget.api import load_hand
     from retarget.calibration import calibrate, save_calibration
     from retarget.errors import CalibrationError
-    from retarget.recording import refuse_overwriting
-    from retarget.teleop.recorder import probe_writable
+    from retarget.files import check_writable, refuse_overwriting
 
     if args.live == bool(args.poses):
         raise CalibrationError(
@@ -88,7 +87,7 @@ def run(args: argparse.Namespace) -> int:
     )
     inputs = (args.poses, replayed, args.glove_calibration)
     refuse_overwriting(args.output, *inputs)
-    probe_writable(args.output)
+    check_writable(args.output)
     poses_output = None
     if args.live:
         from retarget.teleop.guided import MAX_COUNTDOWN_S, MAX_WINDOW_S, default_poses_path
@@ -105,7 +104,7 @@ def run(args: argparse.Namespace) -> int:
         if poses_output.suffix.lower() != ".csv":
             raise CalibrationError(f"{poses_output}: the captured poses are CSV; name it *.csv")
         refuse_overwriting(poses_output, args.output, *inputs)
-        probe_writable(poses_output)
+        check_writable(poses_output)
     hand = load_hand(args.hand, args.registry)
     if not args.live:
         calibration = calibrate(hand, args.poses)

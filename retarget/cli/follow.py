@@ -103,15 +103,9 @@ def run(args: argparse.Namespace) -> int:
     """Follow the poses, print the tracking summary, write the output atomically."""
     from retarget.arm import ArmFollower, load_frame_calibration
     from retarget.errors import InputError, RecordingError
+    from retarget.files import atomic_path, check_writable, refuse_overwriting
     from retarget.poses import read_poses
-    from retarget.recording import (
-        Recording,
-        atomic_path,
-        check_output_recording,
-        check_writable,
-        refuse_overwriting,
-        write_recording,
-    )
+    from retarget.recording import Recording, check_output_recording, write_recording
 
     output = check_output_recording(args.output)
     errors_path = Path(args.errors) if args.errors else None

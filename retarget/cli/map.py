@@ -66,11 +66,11 @@ def run(args: argparse.Namespace) -> int:
     """Map the recording and write the output atomically."""
     from retarget.api import mapping
     from retarget.errors import MappingError
+    from retarget.files import refuse_overwriting
     from retarget.recording import (
         Recording,
         check_output_recording,
         read_recording,
-        refuse_overwriting,
         write_recording,
     )
 

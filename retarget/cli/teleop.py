@@ -131,9 +131,8 @@ def _check_options(args: argparse.Namespace) -> None:
     """Every check that needs no hand or device, before anything is built or written."""
     import math
 
-    from retarget.recording import refuse_overwriting
+    from retarget.files import check_writable, refuse_overwriting
     from retarget.teleop.errors import TeleopError
-    from retarget.teleop.recorder import probe_writable
 
     if args.pose_source and not args.arm:
         raise TeleopError("--pose-source needs --arm (the arm that follows the wrist)")
@@ -161,7 +160,7 @@ def _check_options(args: argparse.Namespace) -> None:
     for option, path in outputs:
         _output_suffix(path, option)
         refuse_overwriting(path, *inputs)
-        probe_writable(path)
+        check_writable(path)
     if len(outputs) == 2:
         (_, first), (_, second) = outputs
         if Path(first).resolve() == Path(second).resolve():

@@ -39,7 +39,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from retarget.errors import choice_list, close_matches
-from retarget.recording import atomic_path
+from retarget.files import atomic_path, read_json
 from retarget.teleop.errors import GloveCalibrationError, TeleopError
 
 FloatArray = NDArray[np.float64]
@@ -270,12 +270,7 @@ def parse_glove_calibration(
 def load_glove_calibration(path: str | Path, sensors: Sequence[str]) -> GloveCalibration:
     """Read an operator's raw-to-angle file for a glove with ``sensors``."""
     path = Path(path)
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise GloveCalibrationError(f"glove calibration file not found: {path}") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise GloveCalibrationError(f"{path}: not a JSON file: {exc}") from None
+    data = read_json(path, GloveCalibrationError, "glove calibration file")
     return parse_glove_calibration(data, sensors, str(path))
 
 

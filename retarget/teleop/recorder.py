@@ -33,10 +33,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from retarget.errors import RecordingError
+from retarget.files import atomic_path
 from retarget.recording import (
     FORMATS,
     Recording,
-    atomic_path,
     format_csv,
     read_csv,
     read_recording,
@@ -44,26 +44,6 @@ from retarget.recording import (
 )
 
 FloatArray = NDArray[np.float64]
-
-
-def probe_writable(path: str | Path) -> None:
-    """:func:`retarget.recording.check_writable`, then really create (and remove) a file
-    beside ``path``: permission bits do not tell everything (``/proc`` as root, read-only
-    mounts). Raises :class:`~retarget.errors.OutputError` before long work."""
-    import tempfile
-
-    from retarget.errors import OutputError
-    from retarget.recording import check_writable
-
-    path = Path(path)
-    check_writable(path)
-    try:
-        with tempfile.NamedTemporaryFile(dir=path.parent, prefix=f".{path.name}.probe."):
-            pass
-    except OSError as exc:
-        raise OutputError(
-            f"{path}: cannot write in the folder {path.parent}: {exc.strerror}"
-        ) from None
 
 
 def journal_path(path: Path) -> Path:

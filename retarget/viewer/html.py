@@ -255,23 +255,12 @@ def check_output(path: str | Path) -> Path:
 
 
 def check_writable_output(path: str | Path) -> Path:
-    """:func:`check_output`, and that a file can really be created in its folder (a probe file
-    is created there and removed: permission bits alone do not tell, e.g. for root or in
-    ``/proc``); else :class:`~retarget.errors.OutputError`. For checks before long work."""
-    import os
-    import tempfile
-
-    from retarget.errors import OutputError
-    from retarget.recording import check_writable
+    """:func:`check_output`, and that the file can be written there
+    (:func:`retarget.files.check_writable`); for checks before long work."""
+    from retarget.files import check_writable
 
     out = check_output(path)
     check_writable(out)
-    try:
-        fd, probe = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".probe", dir=out.parent)
-    except OSError as exc:
-        raise OutputError(f"{out}: cannot write here: {exc.strerror or exc}") from None
-    os.close(fd)
-    os.unlink(probe)
     return out
 
 
@@ -285,7 +274,7 @@ def _umask() -> int:
 
 def write_html(path: str | Path, page: str) -> Path:
     """Write ``page`` to ``path`` atomically (complete or not at all)."""
-    from retarget.recording import atomic_path
+    from retarget.files import atomic_path
 
     out = check_output(path)
     try:
