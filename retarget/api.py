@@ -65,6 +65,12 @@ def mapping(
     from retarget.mappings import mapping_class
 
     cal = _calibration(calibration)
+    if cal is not None and method != "subspace":
+        raise MappingError(
+            f"a calibration sets the subspace origin and delta, which only the subspace method "
+            f"uses; the {method!r} method would ignore it: drop the calibration or use "
+            "method 'subspace'"
+        )
     hands = []
     for hand in (master, slave):
         loaded = load_hand(hand, registry) if isinstance(hand, str) else hand

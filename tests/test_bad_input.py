@@ -220,3 +220,29 @@ def test_json_inputs_that_are_folders(tmp_path: Path, capsys: pytest.CaptureFixt
         retarget.mapping("human", "sdh8", calibration=folder)
     code, err = run(capsys, *map_args(str(tmp_path / "o.csv"), "--calibration", str(folder)))
     assert code == 2 and "is a folder" in err
+
+
+def test_calibration_with_a_method_that_ignores_it(tmp_path: Path) -> None:
+    from retarget.calibration import calibrate
+    from retarget.resources import robots_dir
+
+    cal = calibrate(retarget.load_hand("human"), robots_dir() / "human_calibration_poses.csv")
+    with pytest.raises(
+        MappingError, match=r"only the subspace method uses; the 'joint' method would ignore it"
+    ):
+        retarget.mapping("human", "sdh8", method="joint", calibration=cal)
+
+
+def test_a_closed_pipe_is_not_an_error() -> None:
+    import subprocess
+    import sys
+
+    script = "from retarget.cli.main import main; import sys; sys.exit(main(['show', 'human']))"
+    proc = subprocess.Popen(
+        [sys.executable, "-c", script], stdout=subprocess.PIPE, stderr=subprocess.PIPE
+    )
+    assert proc.stdout is not None
+    proc.stdout.read(10)
+    proc.stdout.close()
+    _, err = proc.communicate(timeout=60)
+    assert b"Broken pipe" not in err and proc.returncode == 0

@@ -214,3 +214,17 @@ def test_help_on_every_command(capsys: pytest.CaptureFixture[str], command: str)
 
 def test_urdf_dir_is_packaged() -> None:
     assert (urdf_dir() / "human_right.urdf").is_file()
+
+
+def test_demo_with_joint_mapping_skips_hands_without_a_table(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    code, out, err = run(
+        capsys, "demo", "--no-view", "--html", str(tmp_path / "d.html"), "--method", "joint"
+    )
+    assert code == 0, err
+    assert "\nsdh8 " in out and "\nallegro " in out
+    assert (
+        "no joint-mapping table for human -> allegro_left, dex3_left, human_left, panda_hand: skipped"
+        in out
+    )

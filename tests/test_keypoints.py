@@ -219,3 +219,20 @@ def test_cli_bad_keypoints_exit_2_without_output(
     assert main([*argv[:6], "joint", *argv[7:]]) == 2
     assert "--input-kind keypoints needs --method fingertip" in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_keypoints_through_the_one_interface() -> None:
+    """m.map() takes keypoints (T, 21, 3) as well as joint values: one interface."""
+    from pathlib import Path
+
+    import retarget
+
+    keypoints = np.load(Path(__file__).parent / "data" / "mediapipe_right_hand_621.npz")[
+        "keypoints"
+    ][:5]
+    m = retarget.mapping("human", "allegro", method="fingertip")
+    via_map = m.map(keypoints.astype(float))
+    m.reset()
+    direct = m.map_keypoints(keypoints.astype(float))
+    np.testing.assert_allclose(via_map.q, direct.q)
+    assert via_map.residual is not None and via_map.q.shape == (5, 16)

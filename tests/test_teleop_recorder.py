@@ -128,17 +128,20 @@ def test_sigkill_leaves_a_loadable_recording(tmp_path: Path, suffix: str) -> Non
     written = journal_path(path) if suffix == ".npz" else path
     try:
         wait_for_rows(written, 150, process)
+        # complete rows on disk just before the kill: none of them may be lost
+        flushed = written.read_bytes().count(b"\n") - 1
         os.kill(process.pid, signal.SIGKILL)
     finally:
         process.wait(timeout=10)
         process.communicate()
     assert process.returncode == -signal.SIGKILL
     recording, report = read_recording_tolerant(path)
-    assert len(recording) >= 150
+    assert len(recording) >= max(flushed, 150)
     assert report.from_journal == (suffix == ".npz")
     assert recording.time is not None and np.all(np.diff(recording.time) > 0)
     assert recording.joint_names[0] == "f0_prox"
-    # at most one chunk (0.5 s at 200 Hz = 100 rows, plus one in flight) was lost
+    # every chunk flushed before the kill survived it; only rows not yet flushed (at most one
+    # chunk: 0.5 s at 200 Hz = 100 rows) can be missing, and no statistics were written
     assert not stats_path(path).exists()
 
 

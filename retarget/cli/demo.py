@@ -63,6 +63,7 @@ def run(args: argparse.Namespace) -> int:
     """Check every input (view hand, HTML path) first, then map and print the summary table,
     then show the viewer pair."""
     from retarget.api import list_hands, load_hand, mapping
+    from retarget.errors import MappingError
     from retarget.recording import read_recording
     from retarget.subspace import AXES
     from retarget.viewer.html import check_writable_output
@@ -101,10 +102,18 @@ def run(args: argparse.Namespace) -> int:
         )
     )
     rows = []
+    skipped: list[str] = []
     for summary in list_hands(args.registry):
         if summary.kind != "hand" or summary.name == master.name:
             continue
-        m = mapping(master, summary.name, method=args.method, registry=args.registry)
+        try:
+            m = mapping(master, summary.name, method=args.method, registry=args.registry)
+        except MappingError:
+            if args.method != "joint":
+                raise
+            # a joint table exists per pair: hands without one get a row that says so
+            skipped.append(summary.name)
+            continue
         start = time.perf_counter()
         result = m.map(q)
         elapsed = time.perf_counter() - start
@@ -125,6 +134,8 @@ def run(args: argparse.Namespace) -> int:
             ]
         )
     print(format_table(rows, ["hand", "dof", "frames", "us/frame", "clamps", "t range"]))
+    if skipped:
+        print(f"no joint-mapping table for {master.name} -> {', '.join(skipped)}: skipped")
     if np.all([r[4] == "0" for r in rows]):
         print("no joint value needed clamping")
     return show(args, frames, live)

@@ -53,6 +53,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except RetargetError as exc:
         print(f"retarget {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # `retarget show x | head`: the reader left, nothing to report
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     except OSError as exc:  # a file the OS refused that no module turned into a RetargetError
         where = f"{exc.filename}: " if exc.filename else ""
         print(f"retarget {args.command}: error: {where}{exc.strerror or exc}", file=sys.stderr)

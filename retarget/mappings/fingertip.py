@@ -488,7 +488,11 @@ class FingertipMapping(Mapping):
         return MappingResult(q=q, clamped=clamped, clamped_frames=frames, residual=residual)
 
     def map(self, q_master: ArrayLike) -> MappingResult:
-        """Map master joint values (n_master,) or (T, n_master)."""
+        """Map master joint values (n_master,) or (T, n_master), or 21 MediaPipe keypoints per
+        frame, (21, 3) or (T, 21, 3) [m] (see :meth:`map_keypoints`)."""
+        arr = np.asarray(q_master)
+        if arr.ndim in (2, 3) and arr.shape[-2:] == (21, 3):
+            return self.map_keypoints(arr)
         return self.map_tips(self.human_tips(q_master))
 
     def map_keypoints(self, keypoints: ArrayLike) -> MappingResult:
