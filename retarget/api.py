@@ -41,10 +41,7 @@ def load_hand(
 ) -> Hand:
     """The registered hand ``name`` (joint names, limits, frames, subspace); with an operator
     ``calibration`` (a :class:`~retarget.calibration.Calibration` or a file) its origin and delta."""
-    from retarget.hand import Hand
-
     hand = cached_hand(find_descriptor(name, registry))
-    assert isinstance(hand, Hand)
     cal = _calibration(calibration)
     return hand.with_calibration(cal) if cal is not None else hand
 

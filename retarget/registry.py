@@ -16,12 +16,16 @@ import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from retarget.descriptor import HandDescriptor, descriptor_to_toml, load_descriptor
 from retarget.errors import RegistryError, UnknownHandError, choice_list, close_matches
 from retarget.files import atomic_path
 from retarget.resources import robots_dir
 from retarget.subspace import AXES, TAGS
+
+if TYPE_CHECKING:
+    from retarget.hand import Hand
 
 RegistryArg = str | Path | Sequence[str | Path] | None
 
@@ -220,7 +224,7 @@ def add_robot(
     return path
 
 
-_CACHE: dict[tuple[Path, float, str], object] = {}
+_CACHE: dict[tuple[Path, float, str], Hand] = {}
 
 
 def clear_cache() -> None:
@@ -228,7 +232,7 @@ def clear_cache() -> None:
     _CACHE.clear()
 
 
-def cached_hand(descriptor: HandDescriptor) -> object:
+def cached_hand(descriptor: HandDescriptor) -> Hand:
     """One :class:`retarget.hand.Hand` per descriptor file version and process."""
     from retarget.hand import Hand
 
