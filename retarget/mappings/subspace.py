@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -102,7 +103,18 @@ class SubspaceMapping(Mapping):
                 np.maximum(out, lower, out=out)
                 np.minimum(out, upper, out=out)
             return out
-        offsets, lowers, uppers = self._tiled()
+        _, lowers, uppers = self._tiled()
+        for block, n in self._mapped_blocks(arr, out):
+            if clamp:
+                np.maximum(block, lowers[:n], out=block)
+                np.minimum(block, uppers[:n], out=block)
+        return out
+
+    def _mapped_blocks(self, arr: FloatArray, out: FloatArray) -> Iterator[tuple[FloatArray, int]]:
+        """Fill ``out`` with ``arr @ M + b`` in cache-sized blocks, each checked finite, and
+        yield (block view, frames in it) so the caller can clamp or count in place."""
+        matrix = self._matrix
+        offsets, _, _ = self._tiled()
         for start, stop in blocks(arr.shape[0]):
             block = out[start:stop]
             n = stop - start
@@ -110,10 +122,7 @@ class SubspaceMapping(Mapping):
             block += offsets[:n]
             if not math.isfinite(block.sum()) and not np.isfinite(block).all():
                 self._not_finite(arr)
-            if clamp:
-                np.maximum(block, lowers[:n], out=block)
-                np.minimum(block, uppers[:n], out=block)
-        return out
+            yield block, n
 
     def map(self, q_master: ArrayLike) -> MappingResult:
         """Map one frame or a recording; see :class:`~retarget.mappings.base.MappingResult`."""
@@ -124,18 +133,11 @@ class SubspaceMapping(Mapping):
             )
             return MappingResult(q=q, clamped=clamped, clamped_frames=frames)
         out = np.empty((arr.shape[0], self._matrix.shape[1]))
-        matrix = self._matrix
         clamped = frames = 0
         outside = np.empty((2 * BLOCK_FRAMES, out.shape[1]), dtype=bool)
         above = np.empty_like(outside)
-        offsets, lowers, uppers = self._tiled()
-        for start, stop in blocks(arr.shape[0]):
-            block = out[start:stop]
-            n = stop - start
-            np.matmul(arr[start:stop], matrix, out=block)
-            block += offsets[:n]
-            if not math.isfinite(block.sum()) and not np.isfinite(block).all():
-                self._not_finite(arr)
+        _, lowers, uppers = self._tiled()
+        for block, n in self._mapped_blocks(arr, out):
             o, a = outside[:n], above[:n]
             np.less(block, lowers[:n], out=o)
             np.greater(block, uppers[:n], out=a)
