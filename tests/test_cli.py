@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from test_hands import REQUIRED  # the list of hands, kept in one place
 
 import retarget
 from retarget.cli.main import main
@@ -26,17 +27,7 @@ def run(capsys: pytest.CaptureFixture[str], *argv: str) -> tuple[int, str, str]:
 def test_list_shows_every_required_hand(capsys: pytest.CaptureFixture[str]) -> None:
     code, out, _ = run(capsys, "list")
     assert code == 0
-    for name in (
-        "human",
-        "sdh8",
-        "sdh",
-        "allegro",
-        "allegro_left",
-        "dex3",
-        "dex3_left",
-        "panda_hand",
-        "ur5",
-    ):
+    for name in REQUIRED:
         assert f"\n{name} " in out
     assert "spread 5, size 6, curl 9, none 3" in out
 
