@@ -35,6 +35,18 @@ def rpy_matrix(rpy: ArrayLike) -> FloatArray:
     )
 
 
+def matrix_to_rpy(rotation: ArrayLike) -> tuple[float, float, float]:
+    """URDF roll-pitch-yaw [rad] of a rotation (3, 3), the inverse of :func:`rpy_matrix`
+    (pitch in [-pi/2, pi/2]; at pitch = +-pi/2 the roll is taken as 0)."""
+    R = np.asarray(rotation, dtype=float)
+    pitch = math.asin(max(-1.0, min(1.0, -float(R[2, 0]))))
+    if abs(float(R[2, 0])) > 1.0 - 1e-12:
+        return (0.0, pitch, math.atan2(-float(R[0, 1]), float(R[1, 1])))
+    roll = math.atan2(float(R[2, 1]), float(R[2, 2]))
+    yaw = math.atan2(float(R[1, 0]), float(R[0, 0]))
+    return (roll, pitch, yaw)
+
+
 def transform(xyz: ArrayLike = (0.0, 0.0, 0.0), rotation: ArrayLike | None = None) -> FloatArray:
     """A 4x4 homogeneous transform from a translation [m] and a (3, 3) rotation."""
     out = np.eye(4)
