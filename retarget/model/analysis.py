@@ -511,19 +511,28 @@ def _bases(work: _Work) -> FloatArray:
 
 def _fold_linkages(work: _Work) -> None:
     """Drop leaves that are linkage bars or passive stubs: a chain driven only by joints that
-    also drive a longer finger, whose tip reaches less than half as far from the palm or ends
-    within a third of its length of that finger's tip."""
+    also drive a longer finger, whose tip reaches less than half as far from the palm, or moves
+    the same way as that finger's tip and stays within its own length of it (at the
+    reference and at both ends of the ranges)."""
+    fk = work.fk
     tips = work.tips(work.q)
+    opened, closed = work.tips(fk.lower), work.tips(fk.upper)
     bases = _bases(work)
     reach = np.linalg.norm(tips, axis=1)
     drivers = [set(_finger_actuated(work, f)) for f in range(len(tips))]
     keep: list[int] = []
+
+    def follows(f: int, k: int) -> bool:
+        """Tip f moves with tip k (the same way) and stays near it: a linkage bar of k."""
+        near = max(float(np.linalg.norm(tips[f] - bases[f])), 5e-3)
+        step_f, step_k = closed[f] - opened[f], closed[k] - opened[k]
+        same_way = float(_unit(step_f) @ _unit(step_k)) > 0.5
+        apart = max(float(np.linalg.norm(t[f] - t[k])) for t in (tips, opened, closed))
+        return same_way and apart < near
+
     for f in (int(i) for i in np.argsort(-reach)):
-        near = max(float(np.linalg.norm(tips[f] - bases[f])) / 3, 5e-3)
         folded = any(
-            drivers[f] <= drivers[k]
-            and (reach[f] < 0.5 * reach[k] or float(np.linalg.norm(tips[f] - tips[k])) < near)
-            for k in keep
+            drivers[f] <= drivers[k] and (reach[f] < 0.5 * reach[k] or follows(f, k)) for k in keep
         )
         if not folded:
             keep.append(f)
@@ -708,9 +717,7 @@ def _tag_joints(
             )
         )
     origin = {
-        joint: given[joint]
-        if joint in given
-        else _origin_value(fk, j, first[j][0], float(work.q[j]))
+        joint: given[joint] if joint in given else _origin_value(work, j, first[j][0], thumb)
         for j, joint in enumerate(fk.actuated)
     }
     q_origin = np.array([origin[joint] for joint in fk.actuated])
@@ -808,15 +815,25 @@ def _principal(displacements: FloatArray) -> FloatArray:
     return np.asarray(direction, dtype=float)
 
 
-def _origin_value(fk: _Model, j: int, tag: str, reference: float) -> float:
-    """Open, relaxed origin of one joint (see the module docstring)."""
+def _origin_value(work: _Work, j: int, tag: str, thumb: int) -> float:
+    """Open, relaxed origin of one joint (see the module docstring): 15 % of the way toward
+    closing from 0, or from the open limit when 0 leaves the hand (nearly) closed: within the
+    last 10 % of the aperture this joint spans (a gripper whose 0 is shut)."""
+    fk = work.fk
     axis, sign = parse_tag(tag)
     lo, hi = float(fk.lower[j]), float(fk.upper[j])
     if axis is None or axis == 0:
-        return reference
+        return float(work.q[j])
     closes_up = (sign < 0) if axis == 1 else (sign > 0)
     closed, opened = (hi, lo) if closes_up else (lo, hi)
     start = min(max(0.0, lo), hi)
+    if len(work.tip_bodies) > 1:
+        values = np.linspace(lo, hi, 21)
+        aperture = [_aperture(t, thumb) for t in _sweep(work, j, work.q, (lo, hi), 21)]
+        at_zero = float(np.interp(start, values, aperture))
+        span = max(aperture) - min(aperture)
+        if span > 0 and (at_zero - min(aperture)) < 0.1 * span:
+            start = opened
     if abs(start - closed) < 1e-9:
         start = opened
     return start + 0.15 * (closed - start)
