@@ -6,10 +6,12 @@ hand with its compiled model and the index maps between the hand's actuated ``q`
 ``qpos``. Consumers make their own ``MjData`` (:meth:`MujocoTwin.make_data`).
 
 MuJoCo's own URDF importer compiles the text given that: ``package://`` URIs are
-replaced by real paths; ``.dae`` meshes (which MuJoCo cannot decode) are dropped, visuals
-discarded; fixed links are kept as bodies (``fusestatic="false"``), so every descriptor frame
-is a body; and inertias are balanced (``balanceinertia="true"``; the Allegro URDF needs it).
-Mimic joints become MuJoCo equality constraints. Twins are built once per process and text.
+replaced by real paths (:func:`~retarget.model.resources.resolve_package_uri` against the
+source's ``package_dirs``, so no ``ROS_PACKAGE_PATH`` is needed); ``.dae`` meshes (which
+MuJoCo cannot decode) are dropped, visuals discarded; fixed links are kept as bodies
+(``fusestatic="false"``), so every descriptor frame is a body; and inertias are balanced
+(``balanceinertia="true"``; the Allegro URDF needs it). Mimic joints become MuJoCo equality
+constraints. Twins are built once per process and text.
 """
 
 from __future__ import annotations
@@ -27,6 +29,11 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from retarget.errors import DescriptorError, InputError, choice_list, close_matches
+from retarget.model.resources import resolve_package_uri
+
+# ``resolve_package_uri`` lives in :mod:`retarget.model.resources` (next to ``package_dirs``,
+# which computes the folders it searches); it stays importable from here.
+__all__ = ["MujocoTwin", "mujoco_model", "mujoco_twin", "mujoco_xml", "resolve_package_uri"]
 
 if TYPE_CHECKING:
     from retarget.model.hand import Hand
@@ -38,29 +45,6 @@ _COMPILER = {
     "strippath": "false",
 }
 _CACHE: dict[str, mujoco.MjModel] = {}
-
-
-def resolve_package_uri(uri: str, package_dirs: Sequence[Path]) -> str | None:
-    """A real file path for a ``package://NAME/rest`` (or plain) mesh URI, or None if absent.
-
-    ``package://NAME/rest`` is looked up as ``DIR/NAME/rest`` for every package folder DIR.
-    """
-    if uri.startswith("file://"):
-        uri = uri.removeprefix("file://")
-    if not uri.startswith("package://"):
-        path = Path(uri)
-        if path.is_absolute():
-            return str(path) if path.is_file() else None
-        for folder in package_dirs:
-            if (folder / path).is_file():
-                return str(folder / path)
-        return None
-    rest = uri.removeprefix("package://")
-    for folder in package_dirs:
-        candidate = folder / rest
-        if candidate.is_file():
-            return str(candidate)
-    return None
 
 
 def mujoco_xml(urdf_xml: str, package_dirs: Sequence[Path], mimic: bool = True) -> str:

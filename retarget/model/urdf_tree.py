@@ -16,7 +16,17 @@ from pathlib import Path
 
 from retarget.errors import DescriptorError, choice_list, close_matches
 from retarget.model.descriptor import FrameSpec, HandDescriptor
-from retarget.model.resources import example_robot_data_dir, urdf_dir
+from retarget.model.resources import (
+    EXAMPLE_ROBOT_DATA_SCHEME,
+    PACKAGE_SCHEME,
+    RETARGET_SCHEME,
+    example_robot_data_dir,
+    package_dirs,
+    package_file,
+    package_locations,
+    split_package_uri,
+    urdf_dir,
+)
 
 MOVING_TYPES = ("revolute", "continuous", "prismatic")
 
@@ -50,73 +60,152 @@ class UrdfSource:
         return tuple(j for j in self.moving_joints if j not in followers)
 
 
-def resolve_urdf(descriptor: HandDescriptor) -> tuple[Path, tuple[Path, ...]]:
-    """The URDF file a descriptor points at, and the package folders for its meshes.
+_ACCEPTED = (
+    "accepted: 'retarget:FILE', 'example-robot-data:PATH', 'package://NAME/PATH' or a path "
+    "to a .urdf"
+)
+
+
+def _urdf_files(folder: Path, limit: int = 400) -> list[str]:
+    """Relative paths of the URDFs below ``folder`` (for error hints; at most ``limit``)."""
+    found: list[str] = []
+    for path in sorted(folder.rglob("*.urdf")):
+        found.append(path.relative_to(folder).as_posix())
+        if len(found) >= limit:
+            break
+    return found
+
+
+def locate_urdf(descriptor: HandDescriptor) -> Path:
+    """The URDF file a descriptor's ``urdf`` field points at (no file is read).
 
     ``retarget:FILE`` is a URDF in the project's ``urdf/`` folder, ``example-robot-data:PATH``
-    one under example-robot-data's ``robots/`` folder, anything else a path (relative to the
-    descriptor's folder).
+    one under example-robot-data's ``robots/`` folder, ``package://NAME/PATH`` the file
+    ``PATH`` of the installed package ``NAME`` (see
+    :func:`retarget.model.resources.package_locations`), anything else a path (relative to
+    the descriptor's folder). :func:`retarget.model.resources.portable_reference` writes these
+    forms.
     """
     ref = descriptor.urdf
-    if ref.startswith("retarget:"):
+    hint = ""
+    if ref.startswith(RETARGET_SCHEME):
         folder = urdf_dir()
-        path = folder / ref.removeprefix("retarget:")
-        choices = sorted(p.name for p in folder.glob("*.urdf"))
-        packages: tuple[Path, ...] = (folder,)
-    elif ref.startswith("example-robot-data:"):
-        share = example_robot_data_dir()
-        path = share / "robots" / ref.removeprefix("example-robot-data:")
-        choices = []
-        packages = (share.parent, share)
+        path = folder / ref.removeprefix(RETARGET_SCHEME)
+        hint = f"; files there: {choice_list(sorted(p.name for p in folder.glob('*.urdf')))}"
+    elif ref.startswith(EXAMPLE_ROBOT_DATA_SCHEME):
+        robots = example_robot_data_dir() / "robots"
+        rel = ref.removeprefix(EXAMPLE_ROBOT_DATA_SCHEME)
+        path = robots / rel
+        if not path.is_file():
+            hint = close_matches(rel, _urdf_files(robots))
+    elif ref.startswith(PACKAGE_SCHEME):
+        parts = split_package_uri(ref)
+        name, rest = parts if parts is not None else ("", "")
+        found = package_file(name, rest) if rest else None
+        if found is not None:
+            return found
+        locations = package_locations(name) if name else ()
+        if not locations:
+            raise DescriptorError(
+                f"hand {descriptor.name!r}: field 'urdf': {ref!r}: no installed package "
+                f"{name!r} (searched example-robot-data, Python packages, ROS_PACKAGE_PATH and "
+                f"AMENT_PREFIX_PATH); {_ACCEPTED}"
+            )
+        files = [f for location in locations for f in _urdf_files(location)]
+        raise DescriptorError(
+            f"hand {descriptor.name!r}: field 'urdf': {ref!r}: package {name!r} "
+            f"({', '.join(str(p) for p in locations)}) has no file {rest!r}"
+            f"{close_matches(rest, files)}; URDFs there: {choice_list(files) or '(none)'}"
+        )
     else:
         path = Path(ref).expanduser()
         path = path if path.is_absolute() else descriptor.folder / path
-        choices = []
-        packages = (path.parent,)
     if not path.is_file():
-        hint = f"; files there: {choice_list(choices)}" if choices else ""
         raise DescriptorError(
-            f"hand {descriptor.name!r}: field 'urdf': file not found: {path}{hint} "
-            "(accepted: 'retarget:FILE', 'example-robot-data:PATH' or a path to a .urdf)"
+            f"hand {descriptor.name!r}: field 'urdf': file not found: {path}{hint} ({_ACCEPTED})"
         )
-    return path, packages
+    return path
 
 
-def _float_attr(element: ET.Element | None, name: str, default: float) -> float:
-    if element is None or element.get(name) is None:
+def resolve_urdf(descriptor: HandDescriptor) -> tuple[Path, tuple[Path, ...]]:
+    """The URDF file a descriptor points at (:func:`locate_urdf`), and the package folders its
+    mesh URIs resolve against (:func:`retarget.model.resources.package_dirs`; reads the file).
+    """
+    path = locate_urdf(descriptor)
+    return path, package_dirs(path, _read_text(path, descriptor.name)[1])
+
+
+def _read_text(path: Path, hand: str) -> tuple[bytes, str]:
+    """The URDF file's bytes (for the XML parser, which honours a declared encoding) and its
+    text decoded as UTF-8 (for finding ``package://`` URIs; undecodable bytes replaced)."""
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise DescriptorError(
+            f"hand {hand!r}: field 'urdf': {path} cannot be read: {exc}"
+        ) from None
+    return data, data.decode("utf-8", errors="replace")
+
+
+def _float_attr(element: ET.Element, name: str, default: float, where: str) -> float:
+    text = element.get(name)
+    if text is None:
         return default
-    return float(element.get(name, default))
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not math.isfinite(value):
+        raise DescriptorError(f"{where}: {name}={text!r} is not a finite number")
+    return value
 
 
-def _subtree(robot: ET.Element, root_link: str, hand: str) -> ET.Element:
-    links = {link.get("name", ""): link for link in robot.findall("link")}
-    if root_link not in links:
-        raise DescriptorError(
-            f"hand {hand!r}: field 'root_link': link {root_link!r} is not in the URDF"
-            f"{close_matches(root_link, links)}; links: {choice_list(sorted(links))}"
-        )
+def _children(robot: ET.Element) -> dict[str, list[ET.Element]]:
+    """Parent link -> its child joints, in file order."""
     children: dict[str, list[ET.Element]] = {}
     for joint in robot.findall("joint"):
         parent = joint.find("parent")
         if parent is not None:
             children.setdefault(parent.get("link", ""), []).append(joint)
-    keep_links: list[str] = []
+    return children
+
+
+def _child_link(joint: ET.Element) -> str:
+    child = joint.find("child")
+    return child.get("link", "") if child is not None else ""
+
+
+def _subtree(robot: ET.Element, root_link: str, hand: str) -> ET.Element:
+    """The links and joints below ``root_link`` (materials kept), in file order.
+
+    Every link is expanded once, so a cyclic URDF cannot loop here; a joint that leads back to
+    a link already kept stays in the result, where :func:`_depth_first` reports the cycle.
+    """
+    links = {link.get("name", ""): link for link in robot.findall("link")}
+    if root_link not in links:
+        raise DescriptorError(
+            f"hand {hand!r}: field 'root_link': link {root_link!r} is not in the URDF"
+            f"{close_matches(root_link, links)}; accepted: a link of the URDF: "
+            f"{choice_list(sorted(links))}"
+        )
+    children = _children(robot)
+    keep: set[str] = set()
     keep_joints: list[ET.Element] = []
     stack = [root_link]
     while stack:
         link = stack.pop()
-        keep_links.append(link)
+        if link in keep:
+            continue
+        keep.add(link)
         for joint in reversed(children.get(link, [])):
             keep_joints.append(joint)
-            child = joint.find("child")
-            if child is not None:
-                stack.append(child.get("link", ""))
-    keep_joints.sort(key=list(robot).index)
+            stack.append(_child_link(joint))
+    position = {id(element): k for k, element in enumerate(robot)}
+    keep_joints.sort(key=lambda joint: position[id(joint)])
     new = ET.Element("robot", {"name": robot.get("name", "robot")})
     for element in robot:
         if element.tag in ("material",):
             new.append(element)
-    keep = set(keep_links)
     for name, link_element in links.items():
         if name in keep:
             new.append(link_element)
@@ -138,14 +227,11 @@ def _frame_joint(spec: FrameSpec) -> list[ET.Element]:
     return [link, joint]
 
 
-def _depth_first(robot: ET.Element, root: str) -> list[ET.Element]:
+def _depth_first(robot: ET.Element, root: str) -> tuple[list[ET.Element], set[str]]:
     """Moving joints in depth-first order from the root, sibling joints sorted by name: the
-    order Pinocchio's URDF parser produces (urdfdom keeps a link's child joints sorted)."""
-    children: dict[str, list[ET.Element]] = {}
-    for joint in robot.findall("joint"):
-        parent = joint.find("parent")
-        if parent is not None:
-            children.setdefault(parent.get("link", ""), []).append(joint)
+    order Pinocchio's URDF parser produces (urdfdom keeps a link's child joints sorted); and
+    every link reached from the root."""
+    children = _children(robot)
     order: list[ET.Element] = []
     seen = {root}
 
@@ -158,8 +244,7 @@ def _depth_first(robot: ET.Element, root: str) -> list[ET.Element]:
         joint = stack.pop()
         if joint.get("type") in MOVING_TYPES:
             order.append(joint)
-        child = joint.find("child")
-        link = child.get("link", "") if child is not None else ""
+        link = _child_link(joint)
         if link in seen:
             raise DescriptorError(
                 f"URDF joint {joint.get('name')!r} leads back to link {link!r}: the links form "
@@ -167,37 +252,147 @@ def _depth_first(robot: ET.Element, root: str) -> list[ET.Element]:
             )
         seen.add(link)
         stack.extend(reversed(sorted_children(link)))
-    return order
+    return order, seen
 
 
-def _root_of(robot: ET.Element) -> str:
+def _root_of(robot: ET.Element, hand: str, path: Path) -> str:
+    """The one root link of a whole URDF (no ``root_link`` given)."""
+    where = f"hand {hand!r}: field 'urdf': {path}"
     links = [link.get("name", "") for link in robot.findall("link")]
-    child_links = {c.get("link") for c in robot.iter("child")}
+    if not links:
+        raise DescriptorError(f"{where} has no <link>; a URDF needs a tree of links and joints")
+    child_links = {_child_link(joint) for joint in robot.findall("joint")}
     roots = [name for name in links if name not in child_links]
-    return roots[0] if roots else (links[0] if links else "")
+    if not roots:  # every link is some joint's child: a cycle, which _depth_first reports
+        return links[0]
+    if len(roots) > 1:
+        raise DescriptorError(
+            f"{where} has {len(roots)} root links (links that are no joint's child): "
+            f"{choice_list(roots)}; a URDF must be one tree: give root_link = the hand's base "
+            "link to keep the sub-tree below it"
+        )
+    return roots[0]
+
+
+def _check_joint_links(robot: ET.Element, links: set[str], known: set[str], where: str) -> None:
+    """Every joint names a parent and a child link that the (sub)tree defines (``links``);
+    ``known``: every link of the whole URDF, for the suggestion."""
+    for joint in robot.findall("joint"):
+        for end in ("parent", "child"):
+            element = joint.find(end)
+            link = element.get("link") if element is not None else None
+            if link is None:
+                raise DescriptorError(
+                    f"{where}: joint {joint.get('name')!r} has no <{end} link=...>; every "
+                    "joint needs a parent and a child link"
+                )
+            if link not in links:
+                raise DescriptorError(
+                    f"{where}: joint {joint.get('name')!r} has {end} link {link!r}, which is "
+                    f"not a <link> of the URDF{close_matches(link, known)}"
+                )
+
+
+def _read_mimic(
+    moving: list[ET.Element], all_joints: dict[str, str], cut: str | None, where: str
+) -> list[MimicJoint]:
+    """The mimic joints among ``moving`` (the (sub)tree's moving joints), each checked: its
+    leader is a moving joint of the same (sub)tree and not itself a mimic joint.
+
+    ``all_joints``: name -> type of every joint of the whole URDF (to say when a leader lies
+    outside the sub-tree); ``cut``: the root link of the sub-tree, or None for the whole URDF.
+    """
+    tree = {j.get("name", ""): j for j in moving}
+    rule = (
+        "a mimic joint must follow a moving joint (revolute, continuous or prismatic) of the "
+        "same tree that is not itself a mimic joint"
+    )
+    scope = f"the sub-tree below root_link {cut!r}" if cut else "the URDF"
+    leaders = [n for n, j in tree.items() if j.find("mimic") is None]  # the valid leaders
+    mimic: list[MimicJoint] = []
+    for name, joint in tree.items():
+        element = joint.find("mimic")
+        if element is None:
+            continue
+        leader = element.get("joint", "")
+        if not leader:
+            raise DescriptorError(
+                f"{where}: joint {name!r} has a <mimic> without joint=...; {rule}"
+            )
+        if leader == name:
+            raise DescriptorError(f"{where}: joint {name!r} mimics itself; {rule}")
+        if leader not in tree:
+            if all_joints.get(leader) is None:
+                reason = f"which is not a joint of {scope}{close_matches(leader, leaders)}"
+            elif all_joints[leader] not in MOVING_TYPES:
+                kind = all_joints[leader] or "typeless"
+                reason = f"a {kind} joint, not a moving one (revolute, continuous, prismatic)"
+            else:
+                reason = f"which lies outside {scope} (pick a root link above both joints)"
+            raise DescriptorError(f"{where}: joint {name!r} mimics {leader!r}, {reason}; {rule}")
+        upstream = tree[leader].find("mimic")
+        if upstream is not None:
+            raise DescriptorError(
+                f"{where}: joint {name!r} mimics {leader!r}, which itself mimics "
+                f"{upstream.get('joint', '')!r}; chained mimic joints are not supported: make "
+                f"{name!r} follow {upstream.get('joint', '')!r} directly"
+            )
+        label = f"{where}: joint {name!r} <mimic>"
+        mimic.append(
+            MimicJoint(
+                name=name,
+                leader=leader,
+                multiplier=_float_attr(element, "multiplier", 1.0, label),
+                offset=_float_attr(element, "offset", 0.0, label),
+            )
+        )
+        # Pinocchio (mimic=False) loads the follower as an independent joint and the Hand
+        # fills it in from its leader; MuJoCo compiles the tag into an equality constraint.
+    return mimic
 
 
 def process_urdf(descriptor: HandDescriptor, extra_frames: Iterable[FrameSpec] = ()) -> UrdfSource:
     """Load the descriptor's URDF and return its processed text and joint structure.
 
     Steps: cut the sub-tree below ``root_link`` (if given); turn ``continuous`` joints into
-    ``revolute`` ones limited to [-pi, pi] (so every joint has one coordinate); add every frame
-    the descriptor defines by offset as a fixed child link.
+    ``revolute`` ones limited to [-pi, pi] rad (so every joint has one coordinate); add every
+    frame the descriptor defines by offset (``xyz`` [m], ``rpy`` [rad] in its parent link) as
+    a fixed child link; compute the package folders of its mesh URIs
+    (:func:`retarget.model.resources.package_dirs`).
+
+    A model that cannot make a hand raises one :class:`~retarget.errors.DescriptorError`
+    naming the hand, the field and what is accepted, before anything is built: a root link
+    not in the URDF or with nothing below it, several root links (no ``root_link`` given), no
+    moving joint, a joint naming an undefined link, links that do not form a tree, and a mimic
+    joint whose leader is missing, outside the sub-tree, fixed, or itself a mimic joint.
     """
-    path, packages = resolve_urdf(descriptor)
+    hand = descriptor.name
+    path = locate_urdf(descriptor)
+    data, text = _read_text(path, hand)
     try:
-        robot = ET.parse(path).getroot()
+        robot = ET.fromstring(data)
     except ET.ParseError as exc:
         raise DescriptorError(
-            f"hand {descriptor.name!r}: field 'urdf': {path} is not valid XML: {exc}"
+            f"hand {hand!r}: field 'urdf': {path} is not valid XML: {exc}"
         ) from exc
     if robot.tag != "robot":
         raise DescriptorError(
-            f"hand {descriptor.name!r}: field 'urdf': {path} has root <{robot.tag}>, not <robot>"
+            f"hand {hand!r}: field 'urdf': {path} has root <{robot.tag}>, not <robot>"
         )
-    if descriptor.root_link is not None:
-        robot = _subtree(robot, descriptor.root_link, descriptor.name)
+    all_joints = {j.get("name", ""): j.get("type", "") for j in robot.findall("joint")}
+    parent_of = {_child_link(j): j.find("parent") for j in robot.findall("joint")}
+    known = {link.get("name", "") for link in robot.findall("link")}
+    cut = descriptor.root_link
+    field = "root_link" if cut is not None else "urdf"
+    where = f"hand {hand!r}: field {field!r}: {path}"
+    if cut is not None:
+        robot = _subtree(robot, cut, hand)
+        root = cut
+    else:
+        root = _root_of(robot, hand, path)
     links = {link.get("name", "") for link in robot.findall("link")}
+    _check_joint_links(robot, links, known, f"hand {hand!r}: field 'urdf': {path}")
+    root_has_children = bool(_children(robot).get(root))
     for joint in robot.findall("joint"):
         if joint.get("type") == "continuous":
             joint.set("type", "revolute")
@@ -212,39 +407,45 @@ def process_urdf(descriptor: HandDescriptor, extra_frames: Iterable[FrameSpec] =
             continue
         if spec.parent not in links:
             raise DescriptorError(
-                f"hand {descriptor.name!r}: field 'frames': frame {spec.name!r} has parent "
+                f"hand {hand!r}: field 'frames': frame {spec.name!r} has parent "
                 f"{spec.parent!r}, which is not a link of the URDF"
                 f"{close_matches(spec.parent or '', links)}"
             )
         if spec.name in links:
             raise DescriptorError(
-                f"hand {descriptor.name!r}: field 'frames': frame {spec.name!r} already "
+                f"hand {hand!r}: field 'frames': frame {spec.name!r} already "
                 "exists in the URDF; name the existing frame instead of adding it"
             )
         robot.extend(_frame_joint(spec))
         links.add(spec.name)
-    root = descriptor.root_link or _root_of(robot)
     try:
-        moving = _depth_first(robot, root)
+        moving, reached = _depth_first(robot, root)
     except DescriptorError as exc:
-        raise DescriptorError(f"hand {descriptor.name!r}: field 'urdf': {path}: {exc}") from None
-    mimic = []
-    for joint in moving:
-        element = joint.find("mimic")
-        if element is not None:
-            mimic.append(
-                MimicJoint(
-                    name=joint.get("name", ""),
-                    leader=element.get("joint", ""),
-                    multiplier=_float_attr(element, "multiplier", 1.0),
-                    offset=_float_attr(element, "offset", 0.0),
-                )
-            )
-            # Pinocchio (mimic=False) loads the follower as an independent joint and the Hand
-            # fills it in from its leader; MuJoCo compiles the tag into an equality constraint.
+        raise DescriptorError(f"hand {hand!r}: field 'urdf': {path}: {exc}") from None
+    unreached = sorted(links - reached)
+    if unreached:
+        raise DescriptorError(
+            f"hand {hand!r}: field 'urdf': {path}: links {choice_list(unreached)} cannot be "
+            f"reached from the root link {root!r}: their joints form a cycle; a URDF must be a "
+            "tree"
+        )
+    if not root_has_children:
+        parent = parent_of.get(root)
+        hint = f" (its parent link: {parent.get('link', '')!r})" if parent is not None else ""
+        raise DescriptorError(
+            f"{where}: the root link {root!r} has no child links: there is nothing below it"
+            f"{hint}; accepted: the hand's base link, with the finger joints below it"
+        )
+    if not moving:
+        raise DescriptorError(
+            f"{where}: no actuated joint below {root!r} (every joint of the tree is fixed, "
+            "floating or planar); accepted: a tree with at least one revolute, continuous or "
+            "prismatic joint"
+        )
+    mimic = _read_mimic(moving, all_joints, cut, f"hand {hand!r}: field 'urdf': {path}")
     return UrdfSource(
         path=path,
-        package_dirs=packages,
+        package_dirs=package_dirs(path, text),
         xml=ET.tostring(robot, encoding="unicode"),
         root_link=root,
         moving_joints=tuple(j.get("name", "") for j in moving),
