@@ -10,5 +10,9 @@ REQUIRED: tuple[str, ...] = (
     "dex3",
     "dex3_left",
     "panda_hand",
+    "pr2_gripper",
+    "baxter_gripper",
+    "sake_gripper",
+    "tiago_pro_gripper",
     "ur5",
 )

@@ -63,13 +63,15 @@ CAP = 1.5e-3
 class Finger:
     """One finger: ``name`` (thumb, index, ... or ``finger_K`` beyond five), its moving joints
     from the palm outward (mimic followers included), the link its tip is fixed to, the tip
-    in that link's frame [m], and its base (first joint anchor) in the palm frame [m]."""
+    in that link's frame [m], its base (first joint anchor) and its tip at the reference pose
+    in the palm frame [m], and whether the tip was found on geometry (else a link origin)."""
 
     name: str
     joints: tuple[str, ...]
     tip_link: str
     tip_xyz: tuple[float, float, float]
     base: tuple[float, float, float]
+    tip: tuple[float, float, float]
     from_geometry: bool
 
 
@@ -477,6 +479,7 @@ def analyse_source(
             tip_link=fk.model.body(work.tip_bodies[f]).name,
             tip_xyz=_triple(work.tip_local[f]),
             base=_triple((bases[f] - palm_origin) @ palm_axes),
+            tip=_triple((tips[f] - palm_origin) @ palm_axes),
             from_geometry=work.from_geometry[f],
         )
         for f in sorted(range(n_fingers), key=lambda f: rank.get(names[f], len(rank) + f))

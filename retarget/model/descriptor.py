@@ -14,12 +14,13 @@ from __future__ import annotations
 import math
 import sys
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from types import MappingProxyType
 from typing import Any
 
 from retarget.errors import DescriptorError, choice_list, close_matches
+from retarget.model.mirror import mirror_xyz_rpy
 from retarget.model.subspace import TAGS
 
 if sys.version_info >= (3, 11):
@@ -46,7 +47,12 @@ _TOP_KEYS = (
     "fingertip",
     "mount",
     "velocity_limits",
+    "mirror_of",
+    "mirrored",
 )
+#: the fields a ``mirror_of`` descriptor may give itself (everything else comes from the hand
+#: it mirrors)
+_MIRROR_KEYS = ("name", "description", "mirror_of", "side")
 
 
 @dataclass(frozen=True)
@@ -114,6 +120,8 @@ class HandDescriptor:
     mount: Mount = field(default_factory=Mount)
     velocity_limits: Mapping[str, float] = field(default_factory=dict)
     source: Path | None = None
+    mirror_of: str | None = None
+    mirrored: bool = False
 
     @property
     def folder(self) -> Path:
@@ -222,6 +230,21 @@ def parse_descriptor(data: Mapping[str, Any], source: Path | None = None) -> Han
     _check_keys(hand, "", data, _TOP_KEYS)
     name = _string(hand, "name", data.get("name"))
     folder = source.parent if source is not None else Path.cwd()
+    if "mirror_of" in data:
+        _check_keys(hand, "", data, _MIRROR_KEYS)
+        side = data.get("side")
+        return HandDescriptor(
+            name=name,
+            urdf="",
+            joints=MappingProxyType({}),
+            description=str(data.get("description", "")),
+            side=_choice(hand, "side", side, SIDES) if side is not None else "",
+            source=source,
+            mirror_of=_string(hand, "mirror_of", data["mirror_of"]),
+        )
+    mirrored = data.get("mirrored", False)
+    if not isinstance(mirrored, bool):
+        raise _fail(hand, "mirrored", f"expected true or false, got {mirrored!r}")
     if "urdf" not in data:
         raise _fail(
             hand,
@@ -294,6 +317,7 @@ def parse_descriptor(data: Mapping[str, Any], source: Path | None = None) -> Han
         mount=mount,
         velocity_limits=frozen(velocity),
         source=source,
+        mirrored=mirrored,
     )
 
 
@@ -348,6 +372,8 @@ def descriptor_to_toml(descriptor: HandDescriptor) -> str:
     if descriptor.root_link is not None:
         lines.append(f"root_link = {_toml_value(descriptor.root_link)}")
     lines += [f"side = {_toml_value(descriptor.side)}", f"kind = {_toml_value(descriptor.kind)}"]
+    if descriptor.mirrored:
+        lines.append("mirrored = true")
     lines += ["", "[joints]"] + [
         f"{_toml_key(j)} = {_toml_value(t)}" for j, t in descriptor.joints.items()
     ]
@@ -388,6 +414,38 @@ def descriptor_to_toml(descriptor: HandDescriptor) -> str:
             f"{_toml_key(j)} = {_toml_value(v)}" for j, v in descriptor.velocity_limits.items()
         ]
     return "\n".join(lines) + "\n"
+
+
+def mirrored_descriptor(base: HandDescriptor, stub: HandDescriptor) -> HandDescriptor:
+    """The hand ``stub`` (a ``mirror_of`` descriptor) as the mirror image of ``base``: the
+    same model reflected through its root link's x-z plane, tags, origin and delta carried
+    over, added frames and the mount reflected, the side flipped (unless the stub gives one)."""
+
+    def frame(spec: FrameSpec) -> FrameSpec:
+        if not spec.added:
+            return spec
+        xyz, rpy = mirror_xyz_rpy(spec.xyz, spec.rpy)
+        return replace(spec, xyz=xyz, rpy=rpy)
+
+    flipped = {"right": "left", "left": "right"}.get(base.side, base.side)
+    mount_xyz, mount_rpy = mirror_xyz_rpy(base.mount.xyz, base.mount.rpy)
+    fingertip = base.fingertip
+    if fingertip is not None:
+        _, rotation = mirror_xyz_rpy((0.0, 0.0, 0.0), fingertip.rotation_rpy)
+        fingertip = replace(fingertip, rotation_rpy=rotation)
+    return replace(
+        base,
+        name=stub.name,
+        description=stub.description or f"mirror image of {base.name}: {base.description}",
+        side=stub.side or flipped,
+        palm=frame(base.palm) if base.palm is not None else None,
+        fingertips=MappingProxyType({k: frame(v) for k, v in base.fingertips.items()}),
+        fingertip=fingertip,
+        mount=Mount(xyz=mount_xyz, rpy=mount_rpy),
+        source=stub.source,
+        mirror_of=stub.mirror_of,
+        mirrored=not base.mirrored,
+    )
 
 
 def valid_fields() -> str:

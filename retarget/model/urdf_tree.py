@@ -16,6 +16,7 @@ from pathlib import Path
 
 from retarget.errors import DescriptorError, choice_list, close_matches
 from retarget.model.descriptor import FrameSpec, HandDescriptor
+from retarget.model.mirror import mirror_urdf
 from retarget.model.resources import (
     EXAMPLE_ROBOT_DATA_SCHEME,
     PACKAGE_SCHEME,
@@ -390,6 +391,8 @@ def process_urdf(descriptor: HandDescriptor, extra_frames: Iterable[FrameSpec] =
         root = cut
     else:
         root = _root_of(robot, hand, path)
+    if descriptor.mirrored:  # a left hand from a right one: reflected through the root's x-z
+        robot = ET.fromstring(mirror_urdf(ET.tostring(robot, encoding="unicode")))
     links = {link.get("name", "") for link in robot.findall("link")}
     _check_joint_links(robot, links, known, f"hand {hand!r}: field 'urdf': {path}")
     root_has_children = bool(_children(robot).get(root))

@@ -26,6 +26,7 @@ from retarget.io.files import atomic_path
 from retarget.model.descriptor import HandDescriptor, descriptor_to_toml, parse_descriptor
 from retarget.model.hand import Hand
 from retarget.model.registry import RegistryArg, descriptor_paths, writable_folder
+from retarget.model.resources import portable_reference
 from retarget.model.subspace import AXES
 from retarget.model.urdf_tree import process_urdf
 
@@ -233,7 +234,7 @@ def import_xml(
         "description": f"imported from {Path(xml).name}"
         + (" (joints only, limits from the XML)" if urdf is None else ""),
         # a generated URDF sits beside the descriptor (relative), a given one is absolute
-        "urdf": f"{hand_name}.urdf" if urdf_text is not None else str(urdf_path),
+        "urdf": f"{hand_name}.urdf" if urdf_text is not None else portable_reference(urdf_path),
         "side": "none",
         "joints": dict(zip(joints, tags)),
         "origin": {joints[k]: v * scale for k, v in model.origin.items()},
