@@ -1,9 +1,9 @@
 #!/usr/bin/env python3
-"""Generate the project's own hand URDFs into ``urdf/``.
+"""Generate the project's own hand URDFs (and one MJCF) into ``urdf/``.
 
 Run from anywhere (needs only the standard library and numpy):
 
-  python scripts/make_urdfs.py                     write urdf/*.urdf and urdf/README.md
+  python scripts/make_urdfs.py                     write urdf/*.urdf, urdf/sdh8.xml, README.md
   python scripts/make_urdfs.py --output-dir DIR    write them into DIR instead
   python scripts/make_urdfs.py --check             write nothing; exit 1 if urdf/ differs
 
@@ -12,6 +12,7 @@ Writes
   human_left.urdf   its mirror image across the hand's y = 0 plane
   sdh8.urdf         the 8-DOF SDH-like hand of Meeker et al. (ICRA 2018)
   sdh.urdf          the 7-DOF Schunk SDH (finger-2 base rotation = mimic of ``knuckle``)
+  sdh8.xml          sdh8.urdf's model as MJCF (MuJoCo XML): the same numbers, default classes
   README.md         the models, their licences and where every number comes from
 
 Hand frame convention (link ``palm`` of every hand):
@@ -307,6 +308,135 @@ def to_urdf(robot: Robot, header: str) -> str:
         "unreachable links"
     )
     lines.append("</robot>")
+    return "\n".join(lines) + "\n"
+
+
+# ---- MJCF text (the same model for MuJoCo) ----
+
+
+def mjcf_pos(T: np.ndarray) -> str:
+    """`` pos="x y z"`` of a pose (m), or nothing at the origin (MJCF's default)."""
+    xyz = fmt(T[:3, 3])
+    return "" if xyz == "0 0 0" else f' pos="{xyz}"'
+
+
+def mjcf_euler(T: np.ndarray) -> str:
+    """`` euler="r p y"`` with the URDF's printed roll-pitch-yaw, or nothing for no rotation.
+
+    The file sets ``eulerseq="XYZ"`` (rotations about the fixed axes x, then y, then z), which
+    is URDF's R = Rz(yaw) Ry(pitch) Rx(roll), and ``angle="radian"``.
+    """
+    rpy = fmt(rot_to_rpy(T[:3, :3]))
+    return "" if rpy == "0 0 0" else f' euler="{rpy}"'
+
+
+def is_site(robot: Robot, link: Link, parent_joint: Joint | None) -> bool:
+    """A leaf frame without shapes or mass on a fixed joint (a fingertip) becomes a site."""
+    return (
+        parent_joint is not None
+        and parent_joint.kind == "fixed"
+        and not link.visuals
+        and link.inertial is None
+        and not any(j.parent == link.name for j in robot.joints)
+    )
+
+
+def to_mjcf(robot: Robot, header: str, joint_classes: dict[str, tuple[float, float]]) -> str:
+    """MJCF text of ``robot``: the same bodies, joints, frames, shapes and inertias as
+    :func:`to_urdf`, written with the same printed numbers (so both files hold the same model).
+
+    Every link is a body; a leaf frame without shapes or mass (a fingertip) is a ``<site>``
+    instead. A revolute joint is a hinge in its child body; a mimic joint becomes an
+    ``<equality><joint>`` (follower = offset + multiplier * leader). Default classes hold the
+    shared settings: class ``robot.name`` (the root's ``childclass``) makes every geom visual
+    only (``contype`` = ``conaffinity`` = 0: the URDFs have no collision elements) and sets the
+    joints' effort limit (``actuatorfrcrange``, N m) and hinge type; one class per joint range
+    of ``joint_classes`` (rad); one class per material. Velocity limits have no MJCF attribute
+    and are left out. Lengths are metres, angles radians (``angle="radian"``).
+    """
+    efforts = [j.effort for j in robot.joints if j.kind == "revolute"]
+    effort = max(set(efforts), key=efforts.count)
+    lines = [
+        f"<!-- {header.strip()} -->",
+        f'<mujoco model="{robot.name}">',
+        '  <compiler angle="radian" eulerseq="XYZ" autolimits="true"/>',
+        "",
+        "  <default>",
+        f'    <default class="{robot.name}">',
+        f'      <joint type="hinge" actuatorfrcrange="{fmt([-effort, effort])}"/>',
+        '      <geom contype="0" conaffinity="0" group="1"/>',
+    ]
+    for cname, (lower, upper) in joint_classes.items():
+        lines.append(
+            f'      <default class="{cname}"><joint range="{fmt([lower, upper])}"/></default>'
+        )
+    for mname in robot.materials:
+        lines.append(f'      <default class="{mname}"><geom material="{mname}"/></default>')
+    lines += ["    </default>", "  </default>", "", "  <asset>"]
+    for mname, rgba in robot.materials.items():
+        lines.append(f'    <material name="{mname}" rgba="{fmt(rgba, 3)}"/>')
+    lines += ["  </asset>", "", "  <worldbody>"]
+    children: dict[str, list[Joint]] = {}
+    for j in robot.joints:
+        children.setdefault(j.parent, []).append(j)
+
+    def joint_line(j: Joint, pad: str) -> str:
+        cname = next((c for c, r in joint_classes.items() if r == (j.lower, j.upper)), None)
+        attrs = f' class="{cname}"' if cname else f' range="{fmt([j.lower, j.upper])}"'
+        if j.effort != effort:
+            attrs += f' actuatorfrcrange="{fmt([-j.effort, j.effort])}"'
+        return f'{pad}<joint name="{j.name}"{attrs} axis="{fmt(j.axis)}"/>'
+
+    def geom_line(v: Visual, pad: str) -> str:
+        if v.shape == "box":
+            shape = f'type="box" size="{fmt(np.asarray(v.size) / 2.0, 9)}"'
+        elif v.shape == "cylinder":
+            shape = f'type="cylinder" size="{fmt([v.size[0], v.size[1] / 2.0], 9)}"'
+        else:
+            shape = f'type="sphere" size="{fmt([v.size[0]])}"'
+        return f'{pad}<geom class="{v.material}" {shape}{mjcf_pos(v.T)}{mjcf_euler(v.T)}/>'
+
+    def body(link_name: str, parent_joint: Joint | None, depth: int) -> None:
+        pad = "  " * depth
+        link = robot.links[link_name]
+        if parent_joint is not None and parent_joint.comment:
+            lines.append(f"{pad}<!-- {parent_joint.comment} -->")
+        if is_site(robot, link, parent_joint):
+            assert parent_joint is not None
+            T = parent_joint.T
+            lines.append(f'{pad}<site name="{link_name}"{mjcf_pos(T)}{mjcf_euler(T)}/>')
+            return
+        if parent_joint is None:
+            lines.append(f'{pad}<body name="{link_name}" childclass="{robot.name}">')
+        else:
+            T = parent_joint.T
+            lines.append(f'{pad}<body name="{link_name}"{mjcf_pos(T)}{mjcf_euler(T)}>')
+        inner = pad + "  "
+        if link.inertial is not None:
+            i = link.inertial
+            lines.append(
+                f'{inner}<inertial pos="{fmt(i.com)}" mass="{i.mass:.6g}" '
+                f'diaginertia="{" ".join(f"{d:.6g}" for d in i.diag)}"/>'
+            )
+        if parent_joint is not None and parent_joint.kind == "revolute":
+            lines.append(joint_line(parent_joint, inner))
+        lines.extend(geom_line(v, inner) for v in link.visuals)
+        for j in children.get(link_name, []):
+            body(j.child, j, depth + 1)
+        lines.append(f"{pad}</body>")
+
+    body(robot.root, None, 2)
+    lines += ["  </worldbody>"]
+    mimics = [j for j in robot.joints if j.mimic is not None]
+    if mimics:
+        lines += ["", "  <equality>"]
+        for j in mimics:
+            leader, mult, off = j.mimic
+            lines.append(
+                f'    <joint joint1="{j.name}" joint2="{leader}" polycoef="{off:g} {mult:g} 0 0 0"/>'
+            )
+        lines.append("  </equality>")
+    lines.append("</mujoco>")
     return "\n".join(lines) + "\n"
 
 
@@ -916,17 +1046,18 @@ def make_sdh() -> Robot:
 README = """\
 # Hand URDFs
 
-The `*.urdf` files here are generated by `scripts/make_urdfs.py`, and so is this README: do not
-edit them by hand; change the script and regenerate with `python scripts/make_urdfs.py`
-(`--check` compares instead of writing, `--output-dir DIR` writes elsewhere). `pytest tests/`
-checks that the committed files are exactly what the script writes
-(`tests/model/test_urdf_generation.py`).
+The `*.urdf` files here and `sdh8.xml` (the `sdh8` model as MJCF, MuJoCo's XML format) are
+generated by `scripts/make_urdfs.py`, and so is this README: do not edit them by hand; change
+the script and regenerate with `python scripts/make_urdfs.py` (`--check` compares instead of
+writing, `--output-dir DIR` writes elsewhere). `pytest tests/` checks that the committed files
+are exactly what the script writes (`tests/model/test_urdf_generation.py`).
 
 All hands share one palm frame (link `palm`): origin at the wrist (human: wrist joint centre;
 SDH-like: centre of the palm base), +z toward the middle finger / along the open fingers, +y
 toward the thumb on a right hand (away from it on a left hand), +x = y x z out of the palm face.
 Geometry is simple boxes, cylinders and spheres with small, valid inertias (so MuJoCo compiles
-them); there are no collision elements.
+them); there are no collision elements (in `sdh8.xml`: every geom has `contype` and
+`conaffinity` 0).
 
 ## Models and licences
 
@@ -936,6 +1067,7 @@ them); there are no collision elements.
 | `human_left` | `urdf/human_left.urdf` | Apache-2.0 (this project's licence) | generated here: the mirror image of `human_right.urdf` |
 | `sdh8` | `urdf/sdh8.urdf` | Apache-2.0 (this project's licence) | generated here; numbers below |
 | `sdh` | `urdf/sdh.urdf` | Apache-2.0 (this project's licence) | generated here; numbers below |
+| `sdh8` (MJCF) | `urdf/sdh8.xml` | Apache-2.0 (this project's licence) | generated here: the model of `sdh8.urdf` as MJCF, from the same parameters |
 | `allegro`, `allegro_left` | `allegro_hand_description/urdf/allegro_{right,left}_hand.urdf` | BSD | example-robot-data; upstream Wonikrobotics-git/allegro_hand_linux_v4, `ros_source/src/allegro_hand_description` |
 | `dex3`, `dex3_left` | `g1_description/urdf/g1_29dof_with_hand_rev_1_0.urdf` (the sub-trees below `{right,left}_hand_palm_link`) | BSD-3-Clause | example-robot-data; upstream unitreerobotics/unitree_ros, `robots/g1_description` |
 | `panda_hand` | `panda_description/urdf/panda.urdf` (the sub-tree below `panda_hand`) | Apache-2.0 (its `LICENSE` ships beside it) | example-robot-data; upstream frankaemika/franka_ros, `franka_description` |
@@ -1002,7 +1134,7 @@ abductions about the middle finger (chosen by us: a kinematic chain needs each f
   T -> M T M, axes a -> -M a with M = diag(1, -1, 1)), so each joint's positive direction is the
   same motion as on the right hand and the same joint vector gives the mirrored pose.
 
-## `sdh8.urdf`, `sdh.urdf`
+## `sdh8.urdf`, `sdh.urdf`, `sdh8.xml`
 
 `sdh8` is the paper's hand: "a custom-built robotic hand with kinematics similar to the Schunk
 SDH", a thumb and two opposing fingers of two links each, the two fingers adducting
@@ -1033,6 +1165,15 @@ SDH"):
   ball; base and hinge cylinders; masses 1.2 kg palm and 0.05 + 0.12 + 0.08 kg per finger, 1.95 kg
   in all, the SDH mass public SDH descriptions are tuned to (not checked against SCHUNK's
   datasheet); effort limit 10 N m; colours.
+
+`sdh8.xml` is `sdh8.urdf` written as MJCF by the same script from the same parameters, with
+the same printed numbers: bodies for the links (`angle="radian"`, orientations as `euler` with
+`eulerseq="XYZ"`, which is URDF's roll-pitch-yaw), hinge joints, the fingertip frames as
+`<site>`s, and default classes for the shared settings (class `sdh8`: visual-only geoms, effort
+limit 10 N m; `flexion` and `base_rotation`: the joint ranges; one class per material). The
+`sdh8` has no coupled joints, so the file has no `<equality>` (the generator writes mimic joints
+as joint equalities). MJCF has no joint velocity limits: the 100 and 80 deg/s above are only
+in the URDF.
 
 ## Sources
 
@@ -1070,7 +1211,8 @@ HEADER_SOURCE = "Generated by scripts/make_urdfs.py; do not edit, regenerate wit
 
 
 def generate() -> dict[str, str]:
-    """Every file the script writes: file name -> text (the four URDFs and README.md)."""
+    """Every file the script writes: file name -> text (the four URDFs, the MJCF sdh8.xml and
+    README.md)."""
     right = make_human_right()
     hands = {
         "human_right.urdf": (right, "Human hand (right), 23 joints. " + HEADER_SOURCE),
@@ -1082,6 +1224,12 @@ def generate() -> dict[str, str]:
         "sdh.urdf": (make_sdh(), "Schunk SDH, 7 DOF + 1 mimic. " + HEADER_SOURCE),
     }
     files = {fname: to_urdf(robot, header) for fname, (robot, header) in hands.items()}
+    files["sdh8.xml"] = to_mjcf(
+        make_sdh8(),
+        "SDH-like 8-DOF hand (Meeker et al. 2018) as MJCF, the same model as sdh8.urdf. "
+        + HEADER_SOURCE,
+        {"flexion": SDH_FLEX, "base_rotation": SDH_ROT},
+    )
     files["README.md"] = README
     return files
 
@@ -1095,7 +1243,7 @@ def check(files: dict[str, str], out_dir: Path) -> list[str]:
             problems.append(f"missing: {path}")
         elif path.read_bytes() != text.encode("utf-8"):
             problems.append(f"differs from the generator's output: {path}")
-    for path in sorted(out_dir.glob("*.urdf")):
+    for path in sorted([*out_dir.glob("*.urdf"), *out_dir.glob("*.xml")]):
         if path.name not in files:
             problems.append(f"not written by scripts/make_urdfs.py: {path}")
     return problems
@@ -1103,7 +1251,7 @@ def check(files: dict[str, str], out_dir: Path) -> list[str]:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
-        description="Generate the project's hand URDFs (and urdf/README.md).",
+        description="Generate the project's hand URDFs, sdh8.xml (MJCF) and urdf/README.md.",
     )
     parser.add_argument(
         "--output-dir",
