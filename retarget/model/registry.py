@@ -310,8 +310,8 @@ def _flange_mount(hand: Hand) -> Mount:
     origin ``FLANGE_TO_PALM`` out (the palm frame at the hand's origin pose)."""
     T_root_palm = hand.frame_placements(hand.origin, [hand.palm_frame or ""])[0]
     T_flange_root = translation((0.0, 0.0, FLANGE_TO_PALM)) @ inverse_transform(T_root_palm)
-    xyz = [round(float(v), 6) + 0.0 for v in T_flange_root[:3, 3]]
-    rpy = [round(v, 6) + 0.0 for v in matrix_to_rpy(T_flange_root[:3, :3])]
+    xyz = [float(v) + 0.0 for v in T_flange_root[:3, 3]]
+    rpy = [float(v) + 0.0 for v in matrix_to_rpy(T_flange_root[:3, :3])]
     return Mount(xyz=(xyz[0], xyz[1], xyz[2]), rpy=(rpy[0], rpy[1], rpy[2]))
 
 

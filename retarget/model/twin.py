@@ -43,6 +43,10 @@ _COMPILER = {
     "discardvisual": "true",
     "balanceinertia": "true",
     "strippath": "false",
+    # links a URDF gives no inertia (frames, massless linkage parts) get a floor instead of
+    # failing the compile; kinematics do not depend on it
+    "boundmass": "1e-6",
+    "boundinertia": "1e-10",
 }
 _CACHE: dict[str, mujoco.MjModel] = {}
 

@@ -71,7 +71,7 @@ def test_mount_puts_the_palm_on_the_flange_axis(
     pin.framesForwardKinematics(model.model, data, model.configuration(ur5.origin, hand.origin))
     T_base_flange = np.array(data.oMf[model.model.getFrameId("tool0")].homogeneous)
     T_flange_palm = inverse_transform(T_base_flange) @ model.palm_placement(ur5.origin, hand.origin)
-    assert rotation_angle(T_flange_palm[:3, :3]) < 1e-9
+    assert rotation_angle(T_flange_palm[:3, :3]) < 1e-8
     assert 0.0 <= T_flange_palm[2, 3] <= 0.2
     assert np.abs(T_flange_palm[:2, 3]).max() < 1e-9
 

@@ -217,6 +217,6 @@ def test_demo_with_joint_mapping_skips_hands_without_a_table(
     assert code == 0, err
     assert "\nsdh8 " in out and "\nallegro " in out
     assert (
-        "no joint-mapping table for human -> allegro_left, dex3_left, human_left, panda_hand: skipped"
-        in out
+        "no joint-mapping table for human -> allegro_left, baxter_gripper, dex3_left, human_left, "
+        "panda_hand, pr2_gripper, sake_gripper, tiago_pro_gripper: skipped" in out
     )

@@ -10,7 +10,7 @@ import pytest
 
 import retarget
 from retarget.cli.main import main
-from retarget.errors import DescriptorError, RegistryError
+from retarget.errors import RegistryError
 from retarget.io.bundled import demo_recording_path
 
 GRIPPER = """<robot name="claw">
@@ -142,9 +142,11 @@ def test_add_rejects_bad_tags_and_untagged_joints(
             {"spread_joint": "spread", "close_joint": "closing"},
             registry=registry,
         )
-    with pytest.raises(DescriptorError, match=r"actuated joints left untagged: close_joint"):
-        retarget.add_robot(claw_urdf, "claw", {"spread_joint": "spread"}, registry=registry)
     assert not (registry / "claw.toml").exists()
+    # joints left untagged are tagged by the analysis; the given tag is kept
+    retarget.add_robot(claw_urdf, "claw", {"spread_joint": "curl"}, registry=registry)
+    hand = retarget.load_hand("claw", registry)
+    assert dict(zip(hand.joint_names, hand.tags))["spread_joint"] == "curl"
     code = main(
         [
             "add",
