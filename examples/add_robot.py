@@ -1,4 +1,5 @@
-"""Add your own hand from a URDF and a few tags, then drive it from the human recording.
+"""Add your own hand from its URDF alone (tags, fingertips, palm frame from the kinematics),
+check it, then drive it from the human recording.
 
 Run: python examples/add_robot.py [--steps N]
 """
@@ -10,10 +11,14 @@ import tempfile
 from pathlib import Path
 
 import retarget
+from retarget.cli.common import format_table
 from retarget.io.bundled import demo_recording_path
 from retarget.io.recording import read_recording
+from retarget.model.analysis import TABLE_HEADER
+from retarget.model.check import check_hand
+from retarget.model.registry import draft_robot, write_draft
 
-# A two-finger gripper: one finger spreads sideways, the other closes.
+# A two-finger gripper (no tags anywhere): the analysis finds the fingers, the thumb and the signs.
 URDF = """<robot name="claw">
   <link name="palm"/>
   <link name="left"/><link name="right"/><link name="left_tip"/><link name="right_tip"/>
@@ -33,15 +38,10 @@ def main(steps: int | None = None, view: bool = False, registry: Path | None = N
         folder = registry or Path(tmp) / "robots"
         urdf = Path(tmp) / "claw.urdf"
         urdf.write_text(URDF)
-        path = retarget.add_robot(
-            urdf,
-            "claw",
-            {"spread_joint": "spread", "close_joint": "-size"},
-            palm="palm",
-            fingertips={"thumb": "left_tip", "index": "right_tip"},
-            registry=folder,
-            force=True,
-        )
+        draft = draft_robot(urdf, "claw", registry=folder, force=True)
+        print(format_table(draft.analysis.table(), TABLE_HEADER))
+        path = write_draft(draft)
+        print("check:", check_hand(retarget.load_hand("claw", folder)) or "clean")
         print(f"wrote {path}")
         mapping = retarget.mapping("human", "claw", registry=folder)
         q = read_recording(demo_recording_path()).for_hand(mapping.master)[:steps]

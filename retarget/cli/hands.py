@@ -20,7 +20,7 @@ from retarget.errors import RegistryError
 from retarget.model.analysis import TABLE_HEADER, HandAnalysis, analyse_source
 from retarget.model.check import check_hand
 from retarget.model.drafting import FrameOverride
-from retarget.model.registry import draft_robot, list_hands, load_hand, write_draft
+from retarget.model.registry import add_mirror, draft_robot, list_hands, load_hand, write_draft
 from retarget.model.subspace import AXES, TAGS
 from retarget.model.xml_import import import_xml
 
@@ -52,10 +52,17 @@ def register(subparsers: Any) -> None:
             "  retarget add my_hand.urdf --name my_hand\n"
             "  retarget add robot.urdf --root r_gripper_palm_link --name pr2_gripper --dry-run\n"
             "  retarget add hand.xml --tag 'hand_*_virtual_*=none' --palm palm_link "
-            "--palm-rpy 0 0 1.5708"
+            "--palm-rpy 0 0 1.5708\n"
+            "  retarget add --mirror-of sdh --name sdh_left"
         ),
     )
-    p.add_argument("model", help="the hand's URDF or MJCF (MuJoCo XML) file")
+    p.add_argument("model", nargs="?", help="the hand's URDF or MJCF (MuJoCo XML) file")
+    p.add_argument(
+        "--mirror-of",
+        metavar="HAND",
+        help="instead of a model: add --name as the mirror image of a registered hand (a left "
+        "hand from a right one)",
+    )
     p.add_argument("--name", help="the new hand's name (default: the file's stem)")
     p.add_argument("--root", metavar="LINK", help="root link of the hand inside a larger robot")
     p.add_argument(
@@ -254,6 +261,20 @@ def _tags_file(path: str) -> list[tuple[str, str]]:
 
 def run_add(args: argparse.Namespace) -> int:
     """Work out, print and write a descriptor for a new hand."""
+    if args.mirror_of is not None:
+        if args.model is not None or not args.name:
+            raise RegistryError("--mirror-of HAND takes --name NEW and no model file")
+        path = add_mirror(
+            args.name,
+            args.mirror_of,
+            description=args.description,
+            registry=args.registry,
+            force=args.force,
+        )
+        print(f"added hand {args.name!r} (mirror image of {args.mirror_of!r}): {path}")
+        return 0
+    if args.model is None:
+        raise RegistryError("give the hand's URDF or MJCF file (or --mirror-of HAND --name NEW)")
     origin: dict[str, float] = {}
     for key, value in _pairs(args.origin, "--origin").items():
         try:

@@ -115,6 +115,15 @@ class Coupling:
         address = np.asarray(model.jnt_qposadr, dtype=int)
         self.lower[address] = self.lower.copy()
         self.upper[address] = self.upper.copy()
+        # A follower whose own limits exclude the middle of what its mimic law gives over the
+        # leader's range (PR2's r_gripper_r_parallel_root_joint: multiplier -1, limits
+        # [0, 0.548]) has limits that contradict the coupling; it takes the law's image of
+        # the leader's range instead, so it never holds the leader back.
+        for f, leader, gain, offset in zip(self.followers, self.leaders, self.gains, self.offsets):
+            ends = gain * np.array([self.lower[leader], self.upper[leader]]) + offset
+            middle = float(np.mean(ends))
+            if np.isfinite(middle) and not self.lower[f] <= middle <= self.upper[f]:
+                self.lower[f], self.upper[f] = float(ends.min()), float(ends.max())
 
     def apply(self, qpos: FloatArray) -> None:
         """In place: clip to the limits, then set followers and frozen joints."""

@@ -214,7 +214,11 @@ def _geometry_model(source: UrdfSource, label: str) -> mujoco.MjModel:
     try:
         return mujoco.MjModel.from_xml_string(ET.tostring(robot, encoding="unicode"))
     except ValueError as exc:
-        raise DescriptorError(f"{label}: MuJoCo cannot compile the model: {exc}") from exc
+        reason = " ".join(str(exc).split())  # MuJoCo's message spans lines
+        raise DescriptorError(
+            f"hand {label!r}: field 'urdf': MuJoCo cannot compile the model: {reason} "
+            "(meshes must be readable STL or OBJ files)"
+        ) from exc
 
 
 def _geom_points(m: mujoco.MjModel, g: int) -> FloatArray:
@@ -312,8 +316,13 @@ def _find_fingers(fk: _Model) -> tuple[int, list[list[str]], list[int]]:
             while n < min(len(common), len(chains[leaf])) and common[n] == chains[leaf][n]:
                 n += 1
             common = common[:n]
-        palm = common[-1] if common else 1
         depth = len(common)
+        # one finger (or fingers sharing every joint): the palm is above the last joint
+        while depth > 1 and not any(
+            moving_bodies & set(chains[leaf][depth:]) for leaf in candidates
+        ):
+            depth -= 1
+        palm = common[depth - 1] if depth else 1
         kept = [leaf for leaf in candidates if moving_bodies & set(chains[leaf][depth:])]
         if kept == candidates or not kept:
             break

@@ -13,6 +13,7 @@ Folders are searched in this order, the first holding ``NAME.toml`` wins:
 from __future__ import annotations
 
 import os
+import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -34,6 +35,7 @@ from retarget.model.descriptor import (
     descriptor_to_toml,
     load_descriptor,
     mirrored_descriptor,
+    parse_descriptor,
 )
 from retarget.model.drafting import FrameOverride, Overrides, draft_descriptor
 from retarget.model.hand import Hand
@@ -41,6 +43,11 @@ from retarget.model.resources import portable_reference, robots_dir
 from retarget.model.subspace import AXES, TAGS
 from retarget.model.urdf_tree import locate_urdf, process_urdf
 from retarget.transforms import inverse_transform, matrix_to_rpy, translation
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
 
 RegistryArg = str | Path | Sequence[str | Path] | None
 
@@ -124,8 +131,8 @@ def find_descriptor(name: str, registry: RegistryArg = None) -> HandDescriptor:
         note = f"; registry folders that do not exist: {', '.join(missing)}" if missing else ""
         raise UnknownHandError(
             f"unknown hand {name!r}{close_matches(name, paths)}; registered hands: "
-            f"{choice_list(sorted(paths))} (add one with: retarget add PATH.urdf --name NAME "
-            f"--tag JOINT=TAG ...){note}"
+            f"{choice_list(sorted(paths))} (add one with: retarget add MODEL.urdf|MODEL.xml "
+            f"--name NAME; tags are worked out from the kinematics){note}"
         )
     descriptor = load_descriptor(paths[name])
     if descriptor.mirror_of is not None:
@@ -364,6 +371,37 @@ def add_robot(
             force=force,
         )
     )
+
+
+def add_mirror(
+    name: str,
+    mirror_of: str,
+    *,
+    description: str = "",
+    registry: RegistryArg = None,
+    force: bool = False,
+) -> Path:
+    """Add ``name`` as the mirror image of the registered hand ``mirror_of`` (a left hand from
+    a right one: the model reflected through its root link's x-z plane, tags and signs carried
+    over, the side flipped) by writing a ``mirror_of`` descriptor; returns its path. The hand
+    is built (and checked) before anything is written."""
+    _check_name(name)
+    target = _target(name, registry, force)
+    lines = [f"name = {_toml_string(name)}", f"mirror_of = {_toml_string(mirror_of)}"]
+    if description:
+        lines.append(f"description = {_toml_string(description)}")
+    text = "\n".join(lines) + "\n"
+    stub = parse_descriptor(tomllib.loads(text), source=target)
+    base = find_descriptor(mirror_of, registry)
+    Hand(mirrored_descriptor(base, stub))
+    with atomic_path(target, make_parents=True) as tmp:
+        tmp.write_text(text, encoding="utf-8")
+    clear_cache()
+    return target
+
+
+def _toml_string(value: str) -> str:
+    return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
 
 
 #: one file a hand is built from, as (path, modification time [ns], size [bytes])

@@ -17,6 +17,7 @@ from pathlib import Path
 from retarget.errors import DescriptorError, choice_list, close_matches
 from retarget.model.descriptor import FrameSpec, HandDescriptor
 from retarget.model.mirror import mirror_urdf
+from retarget.model.mjcf import is_mjcf, mjcf_to_urdf
 from retarget.model.resources import (
     EXAMPLE_ROBOT_DATA_SCHEME,
     PACKAGE_SCHEME,
@@ -138,13 +139,20 @@ def resolve_urdf(descriptor: HandDescriptor) -> tuple[Path, tuple[Path, ...]]:
 
 def _read_text(path: Path, hand: str) -> tuple[bytes, str]:
     """The URDF file's bytes (for the XML parser, which honours a declared encoding) and its
-    text decoded as UTF-8 (for finding ``package://`` URIs; undecodable bytes replaced)."""
+    text decoded as UTF-8 (for finding ``package://`` URIs; undecodable bytes replaced).
+
+    An MJCF file (root ``<mujoco>``) is converted to URDF text first
+    (:func:`retarget.model.mjcf.mjcf_to_urdf`), so everything downstream sees one format.
+    """
     try:
         data = path.read_bytes()
     except OSError as exc:
         raise DescriptorError(
             f"hand {hand!r}: field 'urdf': {path} cannot be read: {exc}"
         ) from None
+    if is_mjcf(path):
+        text = mjcf_to_urdf(path, f"hand {hand!r}: field 'urdf'")
+        return text.encode("utf-8"), text
     return data, data.decode("utf-8", errors="replace")
 
 
@@ -378,7 +386,8 @@ def process_urdf(descriptor: HandDescriptor, extra_frames: Iterable[FrameSpec] =
         ) from exc
     if robot.tag != "robot":
         raise DescriptorError(
-            f"hand {hand!r}: field 'urdf': {path} has root <{robot.tag}>, not <robot>"
+            f"hand {hand!r}: field 'urdf': {path} has root <{robot.tag}>, not <robot> (a URDF) "
+            "or <mujoco> (an MJCF)"
         )
     all_joints = {j.get("name", ""): j.get("type", "") for j in robot.findall("joint")}
     parent_of = {_child_link(j): j.find("parent") for j in robot.findall("joint")}

@@ -28,20 +28,7 @@ def test_every_hand_but_the_arm_has_fingertips() -> None:
     assert set(hand_names()) - set(WITH_TIPS) == {"ur5"}
 
 
-# The PR2 URDF limits r_gripper_r_parallel_root_joint to [0, 0.548] while its mimic law is
-# -1 x the leader: the IK's follower rows keep the gripper from opening past its origin.
-_IK_KNOWN = {"pr2_gripper": "PR2 URDF: a mimic follower's limits contradict its mimic law"}
-
-
-@pytest.mark.parametrize(
-    "name",
-    [
-        pytest.param(n, marks=pytest.mark.xfail(strict=True, reason=_IK_KNOWN[n]))
-        if n in _IK_KNOWN
-        else n
-        for n in WITH_TIPS
-    ],
-)
+@pytest.mark.parametrize("name", WITH_TIPS)
 def test_ik_round_trip_reaches_fk_targets_within_a_millimetre(name: str) -> None:
     """Seeded random poses within the limits -> FK fingertips in the palm frame -> IK from the
     origin -> every fingertip of every frame within 1 mm (the max, not the mean)."""

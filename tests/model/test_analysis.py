@@ -165,3 +165,43 @@ def test_a_mirror_of_itself_is_refused(tmp_path: Path) -> None:
     (tmp_path / "loop.toml").write_text('name = "loop"\nmirror_of = "loop"\n')
     with pytest.raises(retarget.RegistryError, match="mirror_of = 'loop' leads back to 'loop'"):
         retarget.load_hand("loop", tmp_path)
+
+
+def test_an_mjcf_hand_adds_maps_and_renders_like_its_urdf(tmp_path: Path) -> None:
+    """The Allegro saved as MJCF by MuJoCo itself adds with no tags, gets the URDF hand's tags,
+    checks clean, maps from the human by every method and renders."""
+    import mujoco
+
+    from retarget.model.twin import mujoco_xml
+
+    allegro = retarget.load_hand("allegro")
+    text = Path(allegro.source.path).read_text()
+    saved = tmp_path / "allegro.xml"
+    mujoco.mj_saveLastXML(str(saved), mujoco.MjModel.from_xml_string(
+        mujoco_xml(text, allegro.source.package_dirs)))  # fmt: skip
+    registry = tmp_path / "reg"
+    assert main(["add", str(saved), "--name", "allegro_mjcf", "--registry", str(registry)]) == 0
+    hand = retarget.load_hand("allegro_mjcf", registry)
+    assert dict(zip(hand.joint_names, hand.tags)) == dict(zip(allegro.joint_names, allegro.tags))
+    assert check_hand(hand) == []
+    for method in ("subspace", "fingertip"):
+        m = retarget.mapping("human", "allegro_mjcf", method=method, registry=registry)
+        out = m(np.tile(m.master.origin, (2, 1)))
+        assert out.shape == (2, 16) and np.all(np.isfinite(out))
+    html = tmp_path / "a.html"
+    code = main(
+        ["render", "--from", "human", "--to", "allegro_mjcf", "--output", str(html),
+         "--registry", str(registry)]
+    )  # fmt: skip
+    assert code == 0 and html.stat().st_size > 100_000
+
+
+def test_add_mirror_of_from_the_cli(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    registry = str(tmp_path / "reg")
+    assert main(["add", "--mirror-of", "sdh8", "--name", "sdh8_left", "--registry", registry]) == 0
+    assert "mirror image of 'sdh8'" in capsys.readouterr().out
+    assert main(["check", "sdh8_left", "--registry", registry]) == 0
+    assert retarget.load_hand("sdh8_left", registry).side == "left"
+    code = main(["add", "--mirror-of", "nope", "--name", "x", "--registry", registry])
+    assert code == 2 and "unknown hand 'nope'" in capsys.readouterr().err
+    assert not (tmp_path / "reg" / "x.toml").exists()

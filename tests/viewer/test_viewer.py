@@ -14,7 +14,7 @@ import umsgpack
 
 import retarget
 from retarget.cli.main import main
-from retarget.errors import ViewerError
+from retarget.errors import DescriptorError, ViewerError
 from retarget.io.bundled import demo_recording_path
 from retarget.io.recording import Recording, read_recording, write_recording
 from retarget.mappings import METHODS
@@ -670,7 +670,15 @@ def test_a_user_hand_with_a_broken_mesh_is_one_clear_error(
     urdf = tmp_path / "toy.urdf"
     urdf.write_text(_TOY_URDF.format(mesh=tmp_path / "finger.stl"))
     registry = tmp_path / "robots"
-    retarget.add_robot(urdf, "toy", {"bend": "curl"}, palm="palm", registry=registry)
+    # `add` reads the geometry (fingertips at the tip of the distal link) and refuses it ...
+    with pytest.raises(DescriptorError, match=r"hand 'toy': field 'urdf': .*finger\.stl"):
+        retarget.add_robot(urdf, "toy", {"bend": "curl"}, palm="palm", registry=registry)
+    assert not (registry / "toy.toml").exists()
+    # ... and a descriptor written by hand fails at render with one line
+    registry.mkdir()
+    (registry / "toy.toml").write_text(
+        f'name = "toy"\nurdf = "{urdf}"\n[joints]\nbend = "curl"\n[frames]\npalm = "palm"\n'
+    )
     out = tmp_path / "toy.html"
     code, _, err = run(
         capsys, "render", "--registry", str(registry), "--from", "human", "--to", "toy",
