@@ -78,7 +78,7 @@ __all__ = [
 _API = {
     "list_hands": "retarget.model.registry",
     "load_hand": "retarget.model.registry",
-    "add_robot": "retarget.model.registry",
+    "add_robot": "retarget.model.adding",
     "mapping": "retarget.mappings.factory",
     "SubspaceOptions": "retarget.mappings.options",
     "JointOptions": "retarget.mappings.options",

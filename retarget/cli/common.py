@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
+from retarget.errors import RegistryError
+
 
 def add_registry_option(parser: argparse.ArgumentParser) -> None:
     """``--registry DIR`` (repeatable): extra descriptor folders, searched first."""
@@ -39,3 +41,17 @@ def format_table(rows: list[list[str]], header: list[str]) -> str:
     lines.append("  ".join("-" * w for w in widths))
     lines += ["  ".join(str(c).ljust(w) for c, w in zip(row, widths)).rstrip() for row in rows]
     return "\n".join(lines)
+
+
+def key_values(items: list[str], option: str) -> dict[str, str]:
+    """``KEY=VALUE`` command-line items as a dict; a malformed or repeated key is an error
+    naming ``option``."""
+    out: dict[str, str] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key or not value:
+            raise RegistryError(f"{option} {item!r}: expected KEY=VALUE")
+        if key.strip() in out:
+            raise RegistryError(f"{option} {key.strip()} is given twice; give each once")
+        out[key.strip()] = value.strip()
+    return out

@@ -21,8 +21,8 @@ from retarget.errors import RetargetError
 COMMANDS: tuple[tuple[str, str, str], ...] = (
     ("list", "retarget.cli.hands", "list the registered hands (name, DOF, source, tags)"),
     ("show", "retarget.cli.hands", "show one hand: joints, tags, limits, origin, A, delta"),
-    ("add", "retarget.cli.hands", "add a hand from its URDF or MJCF (tags from the kinematics)"),
-    ("check", "retarget.cli.hands", "check a hand's descriptor against its kinematics"),
+    ("add", "retarget.cli.adding", "add a hand from its URDF or MJCF (tags from the kinematics)"),
+    ("check", "retarget.cli.adding", "check a hand's descriptor against its kinematics"),
     ("import-xml", "retarget.cli.hands", "import a hand model in the paper authors' XML format"),
     ("map", "retarget.cli.map", "map a recording from a master hand onto a slave hand"),
     ("calibrate", "retarget.cli.calibrate", "operator calibration from the five poses"),

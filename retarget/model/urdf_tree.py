@@ -17,7 +17,6 @@ from pathlib import Path
 from retarget.errors import DescriptorError, choice_list, close_matches
 from retarget.model.descriptor import FrameSpec, HandDescriptor
 from retarget.model.mirror import mirror_urdf
-from retarget.model.mjcf import is_mjcf, mjcf_to_urdf
 from retarget.model.resources import (
     EXAMPLE_ROBOT_DATA_SCHEME,
     PACKAGE_SCHEME,
@@ -137,6 +136,22 @@ def resolve_urdf(descriptor: HandDescriptor) -> tuple[Path, tuple[Path, ...]]:
     return path, package_dirs(path, _read_text(path, descriptor.name)[1])
 
 
+def _root_tag(data: bytes) -> str | None:
+    """The root element's tag of an XML document (None when it is not XML), reading only up
+    to that element."""
+    parser: ET.XMLPullParser[ET.Element] = ET.XMLPullParser(events=("start",))
+    try:
+        for start in range(0, len(data), 4096):
+            parser.feed(data[start : start + 4096])
+            for event in parser.read_events():
+                element: object = event[-1]
+                if isinstance(element, ET.Element):
+                    return str(element.tag)
+    except ET.ParseError:
+        return None
+    return None
+
+
 def _read_text(path: Path, hand: str) -> tuple[bytes, str]:
     """The URDF file's bytes (for the XML parser, which honours a declared encoding) and its
     text decoded as UTF-8 (for finding ``package://`` URIs; undecodable bytes replaced).
@@ -150,7 +165,10 @@ def _read_text(path: Path, hand: str) -> tuple[bytes, str]:
         raise DescriptorError(
             f"hand {hand!r}: field 'urdf': {path} cannot be read: {exc}"
         ) from None
-    if is_mjcf(path):
+    if _root_tag(data) == "mujoco":
+        # deferred: MuJoCo (about 0.1 s) loads only for an MJCF model, not for `retarget list`
+        from retarget.model.mjcf import mjcf_to_urdf
+
         text = mjcf_to_urdf(path, f"hand {hand!r}: field 'urdf'")
         return text.encode("utf-8"), text
     return data, data.decode("utf-8", errors="replace")
