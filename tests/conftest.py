@@ -1,11 +1,28 @@
-"""Shared test fixtures: every test runs with an empty per-user registry of its own."""
+"""Shared test fixtures: every test runs with an empty per-user registry of its own.
+
+Hypothesis profiles: ``ci`` (the default: seeded, 150 inputs per property, no deadline, no
+example database, so runs are reproducible and fast) and ``fuzz`` (``RETARGET_FUZZ=1``: 20,000
+inputs per property, still seeded), for ``pytest -m fuzz``.
+"""
 
 from __future__ import annotations
 
+import os
 from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+from hypothesis import HealthCheck, settings
+
+_PROFILE = dict(
+    derandomize=True,
+    deadline=None,
+    database=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture],
+)
+settings.register_profile("ci", max_examples=150, **_PROFILE)  # type: ignore[arg-type]
+settings.register_profile("fuzz", max_examples=20_000, **_PROFILE)  # type: ignore[arg-type]
+settings.load_profile("fuzz" if os.environ.get("RETARGET_FUZZ") else "ci")
 
 
 @pytest.fixture(autouse=True)
