@@ -14,9 +14,9 @@ import retarget
 from retarget.cli.common import format_table
 from retarget.io.bundled import demo_recording_path
 from retarget.io.recording import read_recording
+from retarget.model.adding import draft_robot, write_draft
 from retarget.model.analysis import TABLE_HEADER
 from retarget.model.check import check_hand
-from retarget.model.registry import draft_robot, write_draft
 
 # A two-finger gripper (no tags anywhere): the analysis finds the fingers, the thumb and the signs.
 URDF = """<robot name="claw">
