@@ -82,7 +82,7 @@ PUBLISHER = textwrap.dedent(
             socket.send(json.dumps(dict(good, names=names[:-1] + ["elbow"])).encode())
             socket.send(json.dumps(dict(good, values=values[:-1])).encode())
             nan = dict(good, values=[float("nan")] * len(values))
-            socket.send(json.dumps(nan).encode())  # valid JSON ("NaN"): the guard rejects it
+            socket.send(json.dumps(nan).encode())  # JSON's "NaN": the parser drops it
         time.sleep(0.002)
     """
 )
@@ -129,7 +129,8 @@ def test_two_processes_over_zmq() -> None:
     assert counters["malformed_oversized"] > 0
     assert counters["malformed_bad_names"] > 0
     assert counters["malformed_bad_values"] > 0
-    assert stats.rejected["non_finite"] > 0
+    assert counters["malformed_bad_number"] > 0  # NaN never reaches numpy or the guard
+    assert stats.rejected["non_finite"] == 0
     assert counters["malformed"] == sum(
         v for k, v in counters.items() if k.startswith("malformed_")
     )

@@ -13,9 +13,25 @@ master hand (any order), a command stream
 (:class:`~retarget.teleop.sinks.publisher.ZmqPublisher`) every joint of the slave plus
 ``"state"`` (the watchdog state). A pose-only stream (for
 ``--pose-source``) may leave out ``names`` and ``values``. ``stamp`` drives the latency
-statistics, so sender and receiver clocks should be synchronised (NTP / PTP). Messages larger
-than the receiver's limit (default 64 KiB), or not matching this format, are counted by
-reason and dropped.
+statistics, so sender and receiver clocks should be synchronised (NTP / PTP).
+
+:func:`decode_message` is total and bounded: for any bytes it returns a :class:`Message` or
+raises :class:`~retarget.errors.MessageError` whose ``reason`` is one of
+:data:`MALFORMED_REASONS` (the receiver counts it and drops the message), never another
+exception, in time linear in the message's size. Its limits:
+
+* ``oversized``: more than ``max_bytes`` bytes (default :data:`MAX_BYTES`, 64 KiB), checked
+  before anything is decoded;
+* ``not_json``: not UTF-8, not JSON, or not a JSON object;
+* ``too_deep``: arrays and objects nested more than :data:`MAX_DEPTH` (32) levels, the
+  message's own object counted; checked by a scan of the bytes before the JSON parser runs
+  (brackets inside strings do not count), so the parser never recurses deeper;
+* ``bad_number``: a number that is used (``stamp``, ``values``, ``wrist``) and is not a
+  finite float of magnitude at most :data:`MAX_NUMBER` (1e12): NaN, Infinity, ``1e400``,
+  integers of any number of digits beyond that (integers are read as floats, never as
+  Python ``int``, so no digit limit or ``OverflowError`` applies);
+* ``bad_fields``, ``bad_names``, ``bad_values``, ``bad_wrist``: a field missing or of the
+  wrong type or length.
 """
 
 from __future__ import annotations
@@ -32,8 +48,29 @@ from retarget.errors import MessageError
 from retarget.io.poses import matrix_to_quat, quat_to_matrix
 
 FloatArray = NDArray[np.float64]
+#: the default largest message [bytes]
 MAX_BYTES = 65536
-MALFORMED_REASONS = ("oversized", "not_json", "bad_fields", "bad_names", "bad_values", "bad_wrist")
+#: the deepest nesting of JSON arrays and objects accepted (the message's object is level 1)
+MAX_DEPTH = 32
+#: the largest magnitude of a number that is used (stamp [s], values [rad or m], wrist [m])
+MAX_NUMBER = 1e12
+MALFORMED_REASONS = (
+    "oversized",
+    "not_json",
+    "too_deep",
+    "bad_number",
+    "bad_fields",
+    "bad_names",
+    "bad_values",
+    "bad_wrist",
+)
+#: +1 for the bytes that open an array or object, -1 for those that close one, else 0
+_BRACKET_STEP = np.zeros(256, dtype=np.int8)
+_BRACKET_STEP[[ord("["), ord("{")]] = 1
+_BRACKET_STEP[[ord("]"), ord("}")]] = -1
+_BRACKET_STEP.flags.writeable = False
+_QUOTE = ord('"')
+_NOT_STRUCTURE = bytes(sorted(set(range(256)) - set(b'"[]{}')))
 
 
 @dataclass(frozen=True)
@@ -70,31 +107,100 @@ def encode_message(
     return json.dumps(obj, allow_nan=False).encode("utf-8")
 
 
+def json_depth(data: bytes) -> int:
+    """The deepest nesting of arrays and objects in the JSON text ``data`` (0 for a scalar),
+    brackets inside strings not counted; in linear time, without recursion. For text that is
+    not JSON it is at least the depth of its longest valid prefix, which is as deep as a JSON
+    parser would recurse before it failed."""
+    text = data
+    if b"\\" in text:  # escapes occur only in strings: drop escaped backslashes, then quotes
+        text = text.replace(b"\\\\", b"").replace(b'\\"', b"")
+    text = text.translate(None, _NOT_STRUCTURE)  # what is left: quotes and brackets
+    if not text:
+        return 0
+    arr = np.frombuffer(text, dtype=np.uint8)
+    step = np.take(_BRACKET_STEP, arr)
+    if b'"' in text:
+        step[np.bitwise_xor.accumulate(arr == _QUOTE)] = 0  # an odd quote count: in a string
+    return max(int(np.cumsum(step, dtype=np.int64).max()), 0)
+
+
+def _load_json(data: bytes) -> object:
+    """Parse ``data`` as JSON within the limits (module docstring); integers become floats."""
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise MessageError("not_json", f"not UTF-8 ({exc.reason} at byte {exc.start})") from None
+    if data.count(b"[") + data.count(b"{") > MAX_DEPTH:  # else it cannot nest too deep
+        depth = json_depth(data)
+        if depth > MAX_DEPTH:
+            raise MessageError("too_deep", f"nested {depth} levels deep > limit {MAX_DEPTH}")
+    try:
+        return json.loads(text, parse_int=float)
+    except json.JSONDecodeError as exc:
+        raise MessageError("not_json", f"{exc.msg} at character {exc.pos}") from None
+    except RecursionError:  # never with the depth check; kept so that no input escapes
+        raise MessageError("too_deep", f"nested deeper than {MAX_DEPTH} levels") from None
+
+
 def _numbers(value: object, n: int | None, reason: str, what: str) -> FloatArray:
+    """A list of ``n`` (any number if None) numbers as floats, each finite and within
+    :data:`MAX_NUMBER`; else :class:`MessageError` (``reason``, or ``bad_number``)."""
     if not isinstance(value, list) or (n is not None and len(value) != n):
         raise MessageError(reason, f"{what} must be a list of {n if n else 'some'} numbers")
     if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
         raise MessageError(reason, f"{what} must hold only numbers")
-    return np.array(value, dtype=float)
+    out = np.array(value, dtype=float).reshape(len(value))
+    bad = ~(np.abs(out) <= MAX_NUMBER)  # NaN compares False
+    if bad.any():
+        k = int(np.argmax(bad))
+        raise MessageError(
+            "bad_number",
+            f"{what}[{k}] = {out[k]:.6g}: not a finite number of magnitude <= {MAX_NUMBER:g}",
+        )
+    return out
 
 
-def decode_message(data: bytes, max_bytes: int = MAX_BYTES, need_values: bool = True) -> Message:
-    """Decode and validate one message; raises :class:`MessageError` with its reason.
+def _stamp(obj: dict[str, object]) -> float:
+    stamp = obj.get("stamp")
+    if not isinstance(stamp, (int, float)) or isinstance(stamp, bool):
+        raise MessageError("bad_fields", "'stamp' must be a number (seconds)")
+    if not abs(stamp) <= MAX_NUMBER:
+        raise MessageError(
+            "bad_number",
+            f"'stamp' = {stamp:.6g}: not a finite number of magnitude <= {MAX_NUMBER:g} s",
+        )
+    return float(stamp)
 
-    Non-finite values are *not* rejected here (JSON can carry them as ``NaN``): the loop's
-    input guard rejects them and counts them as rejected frames.
-    """
+
+def _wrist(raw: object) -> FloatArray:
+    if not isinstance(raw, dict):
+        raise MessageError("bad_wrist", "'wrist' must be {position: [3], quaternion: [4]}")
+    position = _numbers(raw.get("position"), 3, "bad_wrist", "'wrist.position'")
+    quaternion = _numbers(raw.get("quaternion"), 4, "bad_wrist", "'wrist.quaternion'")
+    norm = float(np.linalg.norm(quaternion))
+    if not (math.isfinite(norm) and norm > 1e-6):
+        raise MessageError("bad_wrist", "wrist pose must have a nonzero quaternion")
+    wrist = np.eye(4)
+    wrist[:3, :3] = quat_to_matrix(quaternion / norm)
+    wrist[:3, 3] = position
+    return wrist
+
+
+def decode_message(
+    data: bytes | bytearray | memoryview, max_bytes: int = MAX_BYTES, need_values: bool = True
+) -> Message:
+    """Decode and validate one message (``max_bytes`` [bytes]); returns the :class:`Message`
+    or raises :class:`MessageError` with its reason, and nothing else (module docstring).
+
+    ``need_values``: the message must carry ``names`` and ``values`` (a glove or command
+    stream); False accepts a pose-only message (``wrist`` without them)."""
     if len(data) > max_bytes:
         raise MessageError("oversized", f"{len(data)} bytes > limit {max_bytes}")
-    try:
-        obj = json.loads(data.decode("utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise MessageError("not_json", str(exc)) from None
+    obj = _load_json(bytes(data))
     if not isinstance(obj, dict):
         raise MessageError("not_json", "the message must be a JSON object")
-    stamp = obj.get("stamp")
-    if not isinstance(stamp, (int, float)) or isinstance(stamp, bool) or not math.isfinite(stamp):
-        raise MessageError("bad_fields", "'stamp' must be a finite number (seconds)")
+    stamp = _stamp(obj)
     names: tuple[str, ...] = ()
     values = np.zeros(0)
     if "names" in obj or "values" in obj or need_values:
@@ -105,18 +211,8 @@ def decode_message(data: bytes, max_bytes: int = MAX_BYTES, need_values: bool = 
         values = _numbers(obj.get("values"), len(names), "bad_values", "'values'")
     wrist = None
     if "wrist" in obj:
-        raw = obj["wrist"]
-        if not isinstance(raw, dict):
-            raise MessageError("bad_wrist", "'wrist' must be {position: [3], quaternion: [4]}")
-        position = _numbers(raw.get("position"), 3, "bad_wrist", "'wrist.position'")
-        quaternion = _numbers(raw.get("quaternion"), 4, "bad_wrist", "'wrist.quaternion'")
-        norm = float(np.linalg.norm(quaternion))
-        if not (np.isfinite(position).all() and math.isfinite(norm) and norm > 1e-6):
-            raise MessageError("bad_wrist", "wrist pose must be finite with a nonzero quaternion")
-        wrist = np.eye(4)
-        wrist[:3, :3] = quat_to_matrix(quaternion / norm)
-        wrist[:3, 3] = position
+        wrist = _wrist(obj["wrist"])
     elif not need_values and not names:
         raise MessageError("bad_fields", "a pose message needs 'wrist'")
     state = obj.get("state", "")
-    return Message(names, values, float(stamp), wrist, state if isinstance(state, str) else "")
+    return Message(names, values, stamp, wrist, state if isinstance(state, str) else "")

@@ -3,10 +3,24 @@
 :class:`ZmqSource` subscribes to a PUB socket; each message is one JSON object in the format
 of :mod:`retarget.teleop.devices.messages` (``names``, ``values`` [rad or m], ``stamp`` [s
 since the epoch], optional ``wrist``). Malformed messages are dropped and counted by reason.
+
+Nothing a sender does stops the source or stalls the loop that polls it:
+
+* a message over ``max_bytes`` is counted (``malformed_oversized``) and dropped; one over the
+  hard cap (:attr:`ZmqSource.hard_cap_bytes`, 16 x ``max_bytes`` and at least 1 MiB) is
+  refused by ZeroMQ before it is held in memory, which drops that connection: the source
+  notices (a socket monitor), connects again at once and counts a ``reconnects`` (a source
+  that binds needs nothing: the sender reconnects);
+* one poll reads and parses messages for at most its time budget (``poll_budget`` [s], by
+  default a quarter of the time since the previous poll, between 0.2 and 5 ms) plus one
+  message; what is still waiting is read by the next polls, and ZeroMQ's queue of
+  ``RCVHWM`` messages drops the excess of a flood.
 """
 
 from __future__ import annotations
 
+import contextlib
+import time
 from collections.abc import Sequence
 from typing import Any
 
@@ -16,17 +30,32 @@ from numpy.typing import NDArray
 
 from retarget.errors import MessageError, SourceError
 from retarget.teleop.devices.messages import MALFORMED_REASONS, MAX_BYTES, decode_message
+from retarget.teleop.exposure import warn_if_exposed
 from retarget.teleop.sources.base import Frame, Source
+
+#: the most messages one poll reads
+MAX_MESSAGES_PER_POLL = 10000
+#: ZeroMQ's hard cap on one message is this many times ``max_bytes`` (and at least 1 MiB)
+HARD_CAP_FACTOR = 16
+#: the adaptive poll budget: this fraction of the time since the previous poll, clamped to
+#: [MIN_POLL_BUDGET_S, MAX_POLL_BUDGET_S]
+POLL_BUDGET_FRACTION = 0.25
+MIN_POLL_BUDGET_S = 0.0002
+MAX_POLL_BUDGET_S = 0.005
 
 
 class ZmqSource(Source):
     """Glove frames (or wrist poses) from a ZeroMQ PUB socket: this SUB socket connects to
-    ``address`` (``tcp://HOST:PORT``) and, at each poll, reads every message waiting, keeps
-    the newest valid one and counts the rest as dropped (superseded) or malformed (by
-    reason, :data:`~retarget.teleop.devices.messages.MALFORMED_REASONS`).
+    ``address`` (``tcp://HOST:PORT``; ``bind``: binds it instead, with a warning on stderr
+    when it is not a loopback address) and, at each poll, reads the messages waiting (within
+    the poll's time budget, module docstring), keeps the newest valid one and counts the
+    rest as dropped (superseded) or malformed (by reason,
+    :data:`~retarget.teleop.devices.messages.MALFORMED_REASONS`).
 
     ``names``: the master's joint names (messages must carry exactly these, in any order);
-    ``pose_only``: accept messages with only a wrist pose (an arm tracker)."""
+    ``max_bytes`` [bytes]: the largest message taken; ``pose_only``: accept messages with
+    only a wrist pose (an arm tracker); ``poll_budget`` [s]: the time one poll may spend
+    reading (None: adaptive, module docstring)."""
 
     name = "zmq"
 
@@ -37,20 +66,28 @@ class ZmqSource(Source):
         max_bytes: int = MAX_BYTES,
         pose_only: bool = False,
         bind: bool = False,
+        poll_budget: float | None = None,
     ) -> None:
         super().__init__()
         if not max_bytes > 0:
             raise SourceError(f"zmq source {address}: max_bytes must be > 0, got {max_bytes}")
+        if poll_budget is not None and not poll_budget > 0:
+            raise SourceError(f"zmq source {address}: poll_budget must be > 0 s, got {poll_budget}")
         self.address = address
         self.names = tuple(names)
         self.max_bytes = max_bytes
         self.pose_only = pose_only
         self.bind = bind
+        self.poll_budget = poll_budget
+        self.hard_cap_bytes = max(HARD_CAP_FACTOR * max_bytes, 1 << 20)
         self.malformed = dict.fromkeys(MALFORMED_REASONS, 0)
+        self.reconnects = 0
         self.last_error = ""
         self._order: dict[tuple[str, ...], NDArray[np.int64]] = {}
         self._socket: Any = None
+        self._monitor: Any = None
         self._context: Any = None
+        self._last_poll: float | None = None
 
     def open(self, now: float) -> None:
         self._context = zmq.Context.instance()
@@ -58,18 +95,32 @@ class ZmqSource(Source):
         socket.setsockopt(zmq.LINGER, 0)
         socket.setsockopt(zmq.RCVHWM, 1000)
         socket.setsockopt(zmq.SUBSCRIBE, b"")
-        # a hard cap far above the counted limit: ZeroMQ drops such a message (and the
-        # connection) before it is ever held in memory; it is not counted
-        socket.setsockopt(zmq.MAXMSGSIZE, max(16 * self.max_bytes, 1 << 20))
+        # a hard cap far above the counted limit: ZeroMQ refuses such a message before it is
+        # held in memory and drops the connection; the monitor sees that and reconnects
+        socket.setsockopt(zmq.MAXMSGSIZE, self.hard_cap_bytes)
         try:
             if self.bind:
                 socket.bind(self.address)
             else:
+                self._monitor = socket.get_monitor_socket(zmq.EVENT_DISCONNECTED)
                 socket.connect(self.address)
         except zmq.ZMQError as exc:
+            self._close_monitor(socket)
             socket.close()
             raise SourceError(f"zmq source {self.address}: {exc}") from None
         self._socket = socket
+        self._last_poll = None
+        if self.bind:
+            warn_if_exposed(self.address, "the zmq source")
+
+    @property
+    def endpoint(self) -> str:
+        """The bound or connected address (with the port filled in when ``address`` used
+        ``*``); empty before :meth:`open`."""
+        if self._socket is None:
+            return ""
+        value: bytes = self._socket.getsockopt(zmq.LAST_ENDPOINT)
+        return value.decode()
 
     def _frame(self, data: bytes) -> Frame | None:
         try:
@@ -95,11 +146,47 @@ class ZmqSource(Source):
             self._order[message.names] = order
         return Frame(message.values[order], message.stamp, message.wrist)
 
-    def poll(self, now: float) -> Frame | None:
-        newest: Frame | None = None
-        for _ in range(10000):
+    def _budget(self, start: float) -> float:
+        """This poll's time budget [s] (``start``: now, ``perf_counter``)."""
+        if self.poll_budget is not None:
+            return self.poll_budget
+        since = MAX_POLL_BUDGET_S / POLL_BUDGET_FRACTION
+        if self._last_poll is not None:
+            since = start - self._last_poll
+        return min(max(POLL_BUDGET_FRACTION * since, MIN_POLL_BUDGET_S), MAX_POLL_BUDGET_S)
+
+    def _reconnect_if_dropped(self) -> None:
+        """Connect again when ZeroMQ dropped the connection (a message over the hard cap
+        ends it for good otherwise)."""
+        if self._monitor is None:
+            return
+        dropped = False
+        while True:
             try:
-                data = self._socket.recv(zmq.NOBLOCK)
+                self._monitor.recv_multipart(zmq.NOBLOCK)
+            except zmq.Again:
+                break
+            dropped = True
+        if not dropped:
+            return
+        with contextlib.suppress(zmq.ZMQError):  # already gone
+            self._socket.disconnect(self.address)
+        self._socket.connect(self.address)
+        self.reconnects += 1
+        self.last_error = (
+            f"connection to {self.address} dropped (a message over {self.hard_cap_bytes} "
+            "bytes, or the sender went away); connected again"
+        )
+
+    def poll(self, now: float) -> Frame | None:
+        start = time.perf_counter()
+        budget = self._budget(start)
+        self._last_poll = start
+        self._reconnect_if_dropped()
+        newest: Frame | None = None
+        for _ in range(MAX_MESSAGES_PER_POLL):
+            try:
+                data = self._socket.recv(zmq.NOBLOCK, copy=True)
             except zmq.Again:
                 break
             frame = self._frame(data)
@@ -107,12 +194,22 @@ class ZmqSource(Source):
                 if newest is not None:
                     self.dropped += 1
                 newest = frame
+            if time.perf_counter() - start >= budget:
+                break
         if newest is not None:
             self.frames += 1
         return newest
 
+    def _close_monitor(self, socket: Any) -> None:
+        if self._monitor is not None:
+            with contextlib.suppress(zmq.ZMQError):
+                socket.disable_monitor()
+            self._monitor.close(linger=0)
+            self._monitor = None
+
     def close(self) -> None:
         if self._socket is not None:
+            self._close_monitor(self._socket)
             self._socket.close(linger=0)
             self._socket = None
 
@@ -120,4 +217,5 @@ class ZmqSource(Source):
         out = super().counters()
         out.update({f"malformed_{k}": v for k, v in self.malformed.items()})
         out["malformed"] = sum(self.malformed.values())
+        out["reconnects"] = self.reconnects
         return out
