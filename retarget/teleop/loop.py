@@ -22,6 +22,16 @@ save statistics close last). A run that fails before its first tick discards the
 recordings instead (no partial file). A sink's non-fatal problems (a viewer whose server went
 away) are collected as ``warnings`` in the statistics and never stop the loop.
 
+A source that raises (any :class:`Exception`, or a poll that returns something other than a
+:class:`~retarget.teleop.sources.base.Frame`) never ends the run: the failure is counted
+(``source_errors``, by role: ``source`` or ``pose_source``) and becomes a warning, the source
+is closed and opened again once (``source_restarts``); if the restart fails, or the source
+fails again later, it is dead (``dead_sources``): it is closed and never polled again. A
+dead operator source delivers no frames, so the watchdog holds the command and then moves it
+to the safe pose; once it is there the run stops (``stopped_by`` = ``"source failed"``),
+closing the sinks as any run does. A dead pose source leaves the arm held where it is while
+the hand goes on.
+
 No non-finite value reaches a sink: a NaN/Inf input frame is rejected by the input guard, a
 NaN/Inf mapping result or arm step is counted (``mapping_non_finite``, ``arm_non_finite``) and
 not followed, and a last check before the sinks holds the previous command
@@ -33,12 +43,14 @@ The loop calls only what its collaborators declare: :class:`~retarget.teleop.sou
 :class:`~retarget.teleop.sinks.base.Sink` (``send``, ``close``, ``discard``,
 ``take_warnings``, ``saves_stats``), :class:`~retarget.teleop.safety.InputGuard` and
 :class:`~retarget.teleop.safety.Safety` (``check``, ``check_wrist``, ``step``,
-``count_rejection`` and their counters), :class:`~retarget.arm.follower.ArmFollower`
-(``step``, ``hold``). Statistics: :mod:`retarget.teleop.stats`.
+``count_rejection``, ``at_safe_pose`` and their counters),
+:class:`~retarget.arm.follower.ArmFollower` (``step``, ``hold``). Statistics:
+:mod:`retarget.teleop.stats`.
 """
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import signal
@@ -68,6 +80,33 @@ FILTER_TARGETS = ("subspace", "joints")
 #: to its target [m] and [rad]
 CAUGHT_UP_M = 0.01
 CAUGHT_UP_RAD = 0.05
+#: the longest text of a source's exception kept in a warning [characters]
+MAX_ERROR_CHARS = 300
+#: why a run stops when its operator source died and the command reached the safe pose
+STOPPED_SOURCE_FAILED = "source failed"
+
+
+@dataclass
+class _Supervision:
+    """How one source of a run fares: ``role`` (``source`` or ``pose_source``), whether it
+    was restarted once already, whether it is dead (never polled again)."""
+
+    role: str
+    restarted: bool = False
+    dead: bool = False
+
+
+def _finite_stamp(stamp: object) -> float | None:
+    """A frame's stamp [s] for the latency, or None when it is not a finite number."""
+    if isinstance(stamp, (int, float)) and not isinstance(stamp, bool) and math.isfinite(stamp):
+        return float(stamp)
+    return None
+
+
+def _describe(exc: BaseException) -> str:
+    """``Type: message`` of an exception, on one line, at most :data:`MAX_ERROR_CHARS`."""
+    text = " ".join(f"{type(exc).__name__}: {exc}".split())
+    return text if len(text) <= MAX_ERROR_CHARS else text[: MAX_ERROR_CHARS - 3] + "..."
 
 
 @dataclass
@@ -162,6 +201,7 @@ class TeleopLoop:
         self._q_arm: FloatArray | None = None if arm is None else arm.q_arm
         self._perf0 = 0.0
         self._wall0 = 0.0
+        self._supervision = {role: _Supervision(role) for role in ("source", "pose_source")}
 
     def _setup_summary(self) -> dict[str, Any]:
         """What the statistics record of the set-up (hands, method, source, arm, filter,
@@ -206,25 +246,81 @@ class TeleopLoop:
         """Poll the source (and the pose source) at wall time ``wall`` [s]; returns the mapped
         target of a new frame that passed the guard (None without one) and the frame's stamp
         when its target is good (for the latency). Wrist poses are taken on the way."""
-        frame: Frame | None = self.source.poll(wall)
+        frame = self._poll(self.source, "source", wall)
         target: FloatArray | None = None
         fresh_stamp: float | None = None
         if frame is not None:
             q = self.guard.check(frame.q)
             if q is not None:
-                target, fresh_stamp = self._map_frame(q, frame.stamp, t)
+                target, fresh_stamp = self._map_frame(q, _finite_stamp(frame.stamp), t)
             if frame.wrist is not None and self.pose_source is None:
                 self._take_wrist(frame.wrist, t)
         if self.pose_source is not None:
-            pose = self.pose_source.poll(wall)
+            pose = self._poll(self.pose_source, "pose_source", wall)
             if pose is not None and pose.wrist is not None:
                 self._take_wrist(pose.wrist, t)
         return target, fresh_stamp
 
-    def _map_frame(self, q: FloatArray, stamp: float, t: float) -> tuple[FloatArray, float | None]:
+    def _poll(self, source: Source, role: str, wall: float) -> Frame | None:
+        """Poll ``source`` (its ``role``: ``source`` or ``pose_source``) at wall time
+        ``wall`` [s]; a dead source gives None, a failing one is handled by
+        :meth:`_source_failed` (module docstring) and gives None."""
+        supervision = self._supervision[role]
+        if supervision.dead:
+            return None
+        try:
+            frame = source.poll(wall)
+            if frame is not None and not isinstance(frame, Frame):
+                raise TypeError(f"poll returned a {type(frame).__name__}, not a Frame")
+        except Exception as exc:  # a source must never end the run (module docstring)
+            self._source_failed(source, supervision, exc, wall)
+            return None
+        return frame
+
+    def _source_failed(
+        self, source: Source, supervision: _Supervision, exc: Exception, wall: float
+    ) -> None:
+        """Count a failure, warn, and restart the source once; a second failure, or a
+        restart that fails, marks it dead (closed, never polled again)."""
+        role = supervision.role
+        stats = self.stats
+        stats.source_errors[role] = stats.source_errors.get(role, 0) + 1
+        what = f"{role.replace('_', ' ')} {source.name!r} failed ({_describe(exc)})"
+        then = (
+            "the watchdog holds the command, moves it to the safe pose and the run ends there"
+            if role == "source"
+            else "the arm holds where it is"
+        )
+        with contextlib.suppress(Exception):  # a failing source may fail to close too
+            source.close()
+        if supervision.restarted:
+            self._mark_dead(supervision, f"{what} again; it is dead: {then}")
+            return
+        supervision.restarted = True
+        try:
+            source.open(wall)
+        except Exception as again:
+            with contextlib.suppress(Exception):
+                source.close()
+            self._mark_dead(
+                supervision,
+                f"{what} and could not be restarted ({_describe(again)}); it is dead: {then}",
+            )
+            return
+        stats.source_restarts[role] = stats.source_restarts.get(role, 0) + 1
+        self._warn(f"{what}; restarted it (once: another failure makes it dead)")
+
+    def _mark_dead(self, supervision: _Supervision, text: str) -> None:
+        supervision.dead = True
+        self.stats.dead_sources.append(supervision.role)
+        self._warn(text)
+
+    def _map_frame(
+        self, q: FloatArray, stamp: float | None, t: float
+    ) -> tuple[FloatArray, float | None]:
         """Filter (optionally) and map a guarded master frame ``q``; returns the slave target
-        and ``stamp`` if the target is good, else the bad target and None (Safety.step counts
-        a non-finite target and does not follow it)."""
+        and ``stamp`` (None: no latency is counted) if the target is good, else the bad target
+        and None (Safety.step counts a non-finite target and does not follow it)."""
         if self.filter is not None and self.filter_on == "subspace":
             q = self._filter_master(q, t)
         result = self.mapping.map(q)
@@ -367,6 +463,7 @@ class TeleopLoop:
             for signum in (signal.SIGINT, signal.SIGTERM):
                 held.previous[signum] = signal.signal(signum, self._on_signal)
         self._stop.clear()
+        self._supervision = {role: _Supervision(role) for role in ("source", "pose_source")}
         held.restore = self._enter_realtime()
         self._perf0 = time.perf_counter()
         self._wall0 = time.time()
@@ -398,6 +495,9 @@ class TeleopLoop:
             deadline = self._next_deadline(deadline, done)
             if stop_when_finished and self.source.finished:
                 stats.stopped_by = "source finished"
+                return
+            if self._supervision["source"].dead and self.safety.at_safe_pose():
+                stats.stopped_by = STOPPED_SOURCE_FAILED
                 return
             if done >= next_status:
                 next_status = done + self.status_period
@@ -455,10 +555,16 @@ class TeleopLoop:
         if self.status is not None and stats.steps:
             self.status.write("\r" + stats.status_line(stats.elapsed, self.safety.state) + "\n")
             self.status.flush()
-        errors = self._close_sources(held.opened)
+        dead = [s for s, sup in self._supervised(held.opened) if sup.dead]
+        errors = self._close_sources([src for src in held.opened if src not in dead])
         errors += self._close_sinks(discard=failed and stats.steps == 0)
         if errors and not failed:
             raise errors[0]
+
+    def _supervised(self, sources: Sequence[Source]) -> list[tuple[Source, _Supervision]]:
+        """Each of ``sources`` with its supervision record."""
+        roles = {id(self.source): "source", id(self.pose_source): "pose_source"}
+        return [(src, self._supervision[roles[id(src)]]) for src in sources]
 
     def _close_sources(self, opened: Sequence[Source]) -> list[Exception]:
         """Close every opened source; returns the failures."""
@@ -492,10 +598,14 @@ class TeleopLoop:
     def _take_warnings(self, sink: Sink) -> None:
         """Keep a sink's new warnings in the statistics; show them on the status stream."""
         for text in sink.take_warnings():
-            self.stats.warnings.append(text)
-            if self.status is not None:
-                self.status.write(f"\nwarning: {text}\n")
-                self.status.flush()
+            self._warn(text)
+
+    def _warn(self, text: str) -> None:
+        """Keep a warning in the statistics and show it on the status stream."""
+        self.stats.warnings.append(text)
+        if self.status is not None:
+            self.status.write(f"\nwarning: {text}\n")
+            self.status.flush()
 
     def _enter_realtime(self) -> Callable[[], None] | None:
         """Switch this thread to SCHED_FIFO; returns how to switch back (None: unchanged)."""
@@ -523,9 +633,10 @@ class TeleopLoop:
 
     def _collect(self) -> None:
         s = self.stats
-        counters = self.source.counters()
+        counters = _counters(self.source, s.source)
         if self.pose_source is not None:
-            counters.update({f"pose_{k}": v for k, v in self.pose_source.counters().items()})
+            pose = _counters(self.pose_source, {})
+            counters.update({f"pose_{k}": v for k, v in pose.items()})
         s.source = counters
         s.frames = counters.get("frames", 0)
         s.dropped = counters.get("dropped", 0)
@@ -538,3 +649,11 @@ class TeleopLoop:
     def _on_signal(self, signum: int, _frame: object) -> None:
         self.stats.stopped_by = signal.Signals(signum).name
         self._stop.set()
+
+
+def _counters(source: Source, previous: dict[str, int]) -> dict[str, int]:
+    """A source's counters; if asking for them fails (a broken source), ``previous``."""
+    try:
+        return dict(source.counters())
+    except Exception:  # the statistics never end a run
+        return dict(previous)

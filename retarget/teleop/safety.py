@@ -97,6 +97,15 @@ class SafetyConfig:
                 )
 
 
+def _floats(values: ArrayLike) -> FloatArray | None:
+    """``values`` as a float array, or None when they are not numbers at all (a source's
+    frame is checked, never trusted)."""
+    try:
+        return np.asarray(values, dtype=float)
+    except (TypeError, ValueError, OverflowError):
+        return None
+
+
 @dataclass
 class InputGuard:
     """Checks master frames: reject non-finite, malformed and far out-of-range frames."""
@@ -118,9 +127,10 @@ class InputGuard:
         (rejected and counted: not a finite 4x4 transform, outside the workspace box of
         half-width ``workspace`` [m] around the first accepted position, or more than ``jump``
         [m] from the previous pose received)."""
-        arr = np.asarray(pose, dtype=float)
-        if arr.shape != (4, 4) or not np.isfinite(arr).all():
-            self._reject("wrist_non_finite", f"expected a finite 4x4 transform, got {arr.shape}")
+        arr = _floats(pose)
+        if arr is None or arr.shape != (4, 4) or not np.isfinite(arr).all():
+            shape = "no numbers" if arr is None else arr.shape
+            self._reject("wrist_non_finite", f"expected a finite 4x4 transform, got {shape}")
             return None
         position = arr[:3, 3].copy()
         previous, self._previous_wrist = self._previous_wrist, position
@@ -145,10 +155,13 @@ class InputGuard:
         return arr
 
     def check(self, q: ArrayLike) -> FloatArray | None:
-        """The frame clamped to the master's limits, or None if it is rejected."""
-        arr = np.asarray(q, dtype=float)
-        if arr.shape != (self.master.n,):
-            self._reject("shape", f"expected {self.master.n} values, got {arr.shape}")
+        """The frame clamped to the master's limits, or None if it is rejected (not numbers
+        or the wrong length: ``shape``; NaN or Inf: ``non_finite``; too far outside the
+        limits: ``out_of_range``)."""
+        arr = _floats(q)
+        if arr is None or arr.shape != (self.master.n,):
+            shape = "no numbers" if arr is None else arr.shape
+            self._reject("shape", f"expected {self.master.n} values, got {shape}")
             return None
         if not np.isfinite(arr).all():
             bad = int(np.argmax(~np.isfinite(arr)))
@@ -235,6 +248,13 @@ class Safety:
                 f"unknown output rejection {reason!r}; reasons: {', '.join(OUTPUT_REJECT_REASONS)}"
             )
         self.rejected[reason] += 1
+
+    def at_safe_pose(self, tolerance: float = 1e-9) -> bool:
+        """True when the watchdog is in its ``safe`` state and the command has reached the
+        safe pose (within ``tolerance`` [rad or m] per joint)."""
+        return self.state == "safe" and bool(
+            np.all(np.abs(self.command - self.safe_pose) <= tolerance)
+        )
 
     def step(self, target: FloatArray | None, now: float, last_good: float | None) -> FloatArray:
         """The command for this tick [rad or m], (n,).

@@ -93,7 +93,10 @@ class LoopStats:
     ``*_clamps``: joint values clamped (input to the master's limits, mapping output to the
     slave's limits, velocity limiting, final limits); ``states``: ticks per watchdog state;
     ``latency`` (input stamp -> command), ``compute`` (work per tick), ``filter_lag`` (the
-    filter's time constant per filtered tick): :class:`Durations`.
+    filter's time constant per filtered tick): :class:`Durations`. ``source_errors``:
+    exceptions raised by the sources, by role (``source``, ``pose_source``);
+    ``source_restarts``: sources restarted after one; ``dead_sources``: the roles of sources
+    given up on (see :mod:`retarget.teleop.loop`).
     """
 
     rate: float
@@ -116,6 +119,9 @@ class LoopStats:
     stopped_by: str = ""
     setup: dict[str, Any] = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
+    source_errors: dict[str, int] = field(default_factory=dict)
+    source_restarts: dict[str, int] = field(default_factory=dict)
+    dead_sources: list[str] = field(default_factory=list)
 
     @property
     def achieved_rate(self) -> float:
@@ -160,6 +166,9 @@ class LoopStats:
             "stopped_by": self.stopped_by,
             "setup": dict(self.setup),
             "warnings": list(self.warnings),
+            "source_errors": dict(self.source_errors),
+            "source_restarts": dict(self.source_restarts),
+            "dead_sources": list(self.dead_sources),
         }
 
     def status_line(self, t: float, state: str) -> str:
@@ -207,7 +216,21 @@ class LoopStats:
         ]
         malformed = self.source.get("malformed", 0)
         if malformed:
-            lines.append(f"malformed network messages dropped: {malformed}")
+            reasons = ", ".join(
+                f"{k.removeprefix('malformed_')} {v}"
+                for k, v in self.source.items()
+                if k.startswith("malformed_") and v
+            )
+            lines.append(f"malformed network messages dropped: {malformed} ({reasons})")
+        if self.source_errors:
+            lines.append(
+                "source failures: "
+                + ", ".join(
+                    f"{role} {n} (restarted {self.source_restarts.get(role, 0)}"
+                    + (", dead)" if role in self.dead_sources else ")")
+                    for role, n in self.source_errors.items()
+                )
+            )
         if self.filter_lag.count:
             lines.append(f"filter lag (time constant): {self.filter_lag_ms:.2f} ms")
         return "\n".join(lines)
