@@ -50,6 +50,7 @@ __all__ = [
     "DescriptorError",
     "DeviceDataError",
     "FingertipOptions",
+    "GeometricOptions",
     "GloveCalibrationError",
     "InputError",
     "JointOptions",
@@ -67,6 +68,7 @@ __all__ = [
     "UnknownHandError",
     "ViewerError",
     "XmlImportError",
+    "add_mirror",
     "add_robot",
     "list_hands",
     "load_hand",
@@ -79,10 +81,12 @@ _API = {
     "list_hands": "retarget.model.registry",
     "load_hand": "retarget.model.registry",
     "add_robot": "retarget.model.adding",
+    "add_mirror": "retarget.model.adding",
     "mapping": "retarget.mappings.factory",
     "SubspaceOptions": "retarget.mappings.options",
     "JointOptions": "retarget.mappings.options",
     "FingertipOptions": "retarget.mappings.options",
+    "GeometricOptions": "retarget.mappings.options",
     "ArmFollower": "retarget.arm.follower",
 }
 

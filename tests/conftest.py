@@ -25,6 +25,20 @@ settings.register_profile("fuzz", max_examples=20_000, **_PROFILE)  # type: igno
 settings.load_profile("fuzz" if os.environ.get("RETARGET_FUZZ") else "ci")
 
 
+@pytest.fixture(autouse=True, scope="session")
+def shared_cache(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Path]:
+    """One cache folder (the geometric method's pose tables) for the whole run, never the
+    user's: tables are built once per run and shared by the tests."""
+    folder = tmp_path_factory.mktemp("cache")
+    previous = os.environ.get("XDG_CACHE_HOME")
+    os.environ["XDG_CACHE_HOME"] = str(folder)
+    yield folder
+    if previous is None:
+        os.environ.pop("XDG_CACHE_HOME", None)
+    else:
+        os.environ["XDG_CACHE_HOME"] = previous
+
+
 @pytest.fixture(autouse=True)
 def isolated_registry(
     tmp_path_factory: pytest.TempPathFactory, monkeypatch: pytest.MonkeyPatch

@@ -20,7 +20,6 @@ For each row:
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from itertools import combinations
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -30,6 +29,7 @@ from retarget.bench.inputs import hand_fingertip_vectors, keypoint_vectors
 from retarget.bench.report import short_error
 from retarget.mappings import mapping_class
 from retarget.mappings.factory import mapping
+from retarget.model.measures import GraspMeasures, tip_spread_size
 from retarget.model.registry import load_hand
 
 if TYPE_CHECKING:
@@ -72,6 +72,9 @@ class QualityRow:
     lipschitz_unit: str = "rad/rad"
     aperture_rho: float | None = None
     spread_rho: float | None = None
+    curl_rho: float | None = None
+    master_size_rho: float | None = None
+    slave_size_rho: float | None = None
     status: str = "ok"
     extra: dict[str, Any] = field(default_factory=dict)
 
@@ -112,17 +115,10 @@ def spearman(a: FloatArray, b: FloatArray) -> float:
 
 
 def aperture_spread(tips: FloatArray) -> tuple[FloatArray, FloatArray | None]:
-    """(aperture, spread) per frame from fingertips (T, k, 3), thumb first: aperture = mean
-    thumb-to-tip distance, spread = mean pairwise distance of the other tips (None if < 2)."""
-    thumb, others = tips[:, 0], tips[:, 1:]
-    aperture = np.linalg.norm(others - thumb[:, None], axis=2).mean(axis=1)
-    pairs = list(combinations(range(others.shape[1]), 2))
-    if not pairs:
-        return aperture, None
-    spread = np.mean(
-        [np.linalg.norm(others[:, i] - others[:, j], axis=1) for i, j in pairs], axis=0
-    )
-    return aperture, spread
+    """(aperture, spread) per frame from fingertips (T, k, 3), thumb first: the size and
+    spread of :mod:`retarget.model.measures` (spread None with fewer than 2 other tips)."""
+    spread, aperture = tip_spread_size(tips, 0)
+    return aperture, (spread if tips.shape[1] >= 3 else None)
 
 
 def hand_tips(hand: Hand, q: FloatArray) -> FloatArray:
@@ -207,8 +203,26 @@ def quality_row(
     row.aperture_rho = spearman(a_m, a_s)
     if s_m is not None and s_s is not None:
         row.spread_rho = spearman(s_m, s_s)
+    if data.q is not None:
+        _decomposition(row, m, data.q[frames], q_slave[frames])
     row.extra["semantic_frames"] = len(frames)
     return row
+
+
+def _decomposition(row: QualityRow, m: Any, q_master: FloatArray, q_slave: FloatArray) -> None:
+    """Where aperture is lost: the master's measured size vs the master's own size coordinate
+    (``m.to_subspace``), the slave's size coordinate vs its measured size, and the curl of
+    master vs slave (rank correlations; :mod:`retarget.model.measures`)."""
+    measured_master = GraspMeasures(m.master).measure(q_master)
+    measured_slave = GraspMeasures(m.slave).measure(q_slave)
+    row.curl_rho = spearman(measured_master[:, 2], measured_slave[:, 2])
+    t_master = np.atleast_2d(m.to_subspace(q_master))
+    row.master_size_rho = spearman(measured_master[:, 1], t_master[:, 1])
+    if m.method == "geometric":
+        t_slave = m.slave_measures.normalized(q_slave)
+    else:
+        t_slave = m.slave.subspace.to_subspace(q_slave)
+    row.slave_size_rho = spearman(np.atleast_2d(t_slave)[:, 1], measured_slave[:, 1])
 
 
 def quality_rows(

@@ -151,6 +151,9 @@ def markdown(result: dict[str, Any]) -> str:
                 "Lipschitz est. (bound)",
                 "rho aperture",
                 "rho spread",
+                "rho curl",
+                "rho size: master measure vs coordinate",
+                "rho size: slave coordinate vs measure",
                 "status",
             ],
             [
@@ -172,6 +175,9 @@ def markdown(result: dict[str, Any]) -> str:
                     ),
                     r["aperture_rho"],
                     r["spread_rho"],
+                    r.get("curl_rho"),
+                    r.get("master_size_rho"),
+                    r.get("slave_size_rho"),
                     "" if r["status"] == "ok" else r["status"],
                 ]
                 for r in result["quality"]

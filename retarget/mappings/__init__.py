@@ -4,7 +4,8 @@ It owns the interface (:class:`~retarget.mappings.base.Mapping`), each method's 
 (:mod:`.options`), the method registry and ``retarget.mapping`` (:mod:`.factory`), the
 paper's subspace mapping (:mod:`.subspace`), the joint baseline and its tables (:mod:`.joint`,
 :mod:`.joint_table`), the fingertip baseline (:mod:`.fingertip`), its mink IK tasks and QP
-(:mod:`.ik_tasks`) and hand frames from tracked keypoints (:mod:`.keypoints`).
+(:mod:`.ik_tasks`), the geometric mapping and its pose tables (:mod:`.geometric`) and hand
+frames from tracked keypoints (:mod:`.keypoints`).
 
 May import: :mod:`retarget.model`, :mod:`retarget.io` and the base modules.
 """
@@ -16,6 +17,7 @@ from retarget.mappings.factory import METHODS, Method, mapping, mapping_class, m
 from retarget.mappings.options import (
     FingertipIKOptions,
     FingertipOptions,
+    GeometricOptions,
     JointOptions,
     SubspaceOptions,
 )
@@ -24,6 +26,7 @@ __all__ = [
     "METHODS",
     "FingertipIKOptions",
     "FingertipOptions",
+    "GeometricOptions",
     "JointOptions",
     "Mapping",
     "MappingResult",

@@ -15,6 +15,7 @@ from retarget.errors import CalibrationError, MappingError, close_matches
 from retarget.mappings.base import Mapping
 from retarget.mappings.options import (
     FingertipOptions,
+    GeometricOptions,
     JointOptions,
     SubspaceOptions,
     resolve_options,
@@ -62,6 +63,12 @@ METHODS: dict[str, Method] = {
             FingertipOptions,
             "retarget.mappings.fingertip:FingertipMapping",
             "fingertip positions relative to the palm, solved by IK (baseline 2)",
+        ),
+        Method(
+            "geometric",
+            GeometricOptions,
+            "retarget.mappings.geometric:GeometricMapping",
+            "measured spread, aperture and curl of each hand, through a solved pose table",
         ),
     )
 }

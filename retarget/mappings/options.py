@@ -170,6 +170,54 @@ class FingertipOptions(FingertipIKOptions):
             )
 
 
+@dataclass(frozen=True)
+class GeometricOptions:
+    """Options of the geometric method (:mod:`retarget.mappings.geometric`).
+
+    ``grid``: pose-table points per axis of the t cube (3..25; 9 gives 729 cells);
+    ``origin_weight``: how strongly each cell's pose stays near the origin, against reaching
+    its measures (both in normalised units; > 0); ``smooth_weight``: how strongly it stays near
+    its grid neighbours' poses (> 0: no jumps between cells); ``iterations``: Gauss-Newton steps of the
+    table solve (1..500); ``weights``: how much reaching spread, size and curl counts (>= 0;
+    the aperture first: a hand with fewer joints than axes, a one-actuator gripper, then
+    follows the aperture).
+    """
+
+    grid: int = 9
+    origin_weight: float = 0.2
+    smooth_weight: float = 0.5
+    iterations: int = 60
+    weights: tuple[float, float, float] = (0.5, 1.0, 0.5)
+
+    def __post_init__(self) -> None:
+        if (
+            isinstance(self.grid, bool)
+            or not isinstance(self.grid, int)
+            or not 3 <= self.grid <= 25
+        ):
+            raise MappingError(f"option 'grid' must be an integer in 3..25, got {self.grid!r}")
+        _positive("origin_weight", self.origin_weight)
+        _positive("smooth_weight", self.smooth_weight)
+        _positive("iterations", self.iterations, integer=True)
+        if self.iterations > 500:
+            raise MappingError(f"option 'iterations' must be at most 500, got {self.iterations!r}")
+        w = self.weights
+        if (
+            not isinstance(w, (tuple, list))
+            or len(w) != 3
+            or not all(
+                isinstance(v, (int, float))
+                and not isinstance(v, bool)
+                and math.isfinite(v)
+                and v >= 0
+                for v in w
+            )
+        ):
+            raise MappingError(
+                f"option 'weights' must be 3 finite numbers >= 0 (spread, size, curl), got {w!r}"
+            )
+
+
 OptionsT = TypeVar("OptionsT")
 
 

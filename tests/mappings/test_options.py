@@ -12,6 +12,7 @@ from retarget.errors import MappingError
 from retarget.mappings import (
     METHODS,
     FingertipOptions,
+    GeometricOptions,
     JointOptions,
     SubspaceOptions,
     method_named,
@@ -24,6 +25,7 @@ def test_every_method_names_its_options_class() -> None:
         "subspace": SubspaceOptions,
         "joint": JointOptions,
         "fingertip": FingertipOptions,
+        "geometric": GeometricOptions,
     }
     for m in METHODS.values():
         assert dataclasses.is_dataclass(m.options_type)
