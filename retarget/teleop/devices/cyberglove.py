@@ -16,13 +16,16 @@ NUL terminator or status byte is wrong (counted as ``corrupted``), skips bytes b
 (``skipped_bytes``), keeps an incomplete record until more bytes arrive (``pending``), and
 drops records whose status says no glove is plugged in (``unplugged``). Values are reported
 normalised to 0..1 (value / 65535 or / 255), so one raw-to-angle calibration serves both modes.
+Any bytes are accepted: the parser never raises on them, keeps fewer than one record's bytes
+pending, and finds the next header by a byte search, so junk costs time linear in its length.
 
 Raw-to-angle calibration file (JSON, one per operator)::
 
     {"format": "retarget-glove-calibration/1",
      "sensors": {"thumb_rotate": [[0.20, -60.0], [0.80, 60.0]], ...}}
 
-Per sensor, two or more (raw 0..1, degrees) points with strictly increasing raw values;
+Per sensor, two or more (raw 0..1, degrees) points with strictly increasing raw values, each
+a JSON number (not a string or a boolean) of magnitude at most :data:`MAX_POINT_VALUE`;
 between points the angle is interpolated linearly, beyond the end points it is held at the
 end point's angle (no extrapolation). Every column of the glove's layout needs an entry.
 """
@@ -48,10 +51,14 @@ START_STREAM = b"S"
 STOP_STREAM = b"\x03"
 RECORD_HEADER = 0x47  # "G"
 ERROR_HEADER = 0x65  # "e"
+_RECORD_BYTE = bytes([RECORD_HEADER])
+_ERROR_BYTE = bytes([ERROR_HEADER])
 STATUS_PLUGGED = 0x01
 STATUS_SWITCH = 0x02
 _STATUS_MASK = STATUS_PLUGGED | STATUS_SWITCH
 CALIBRATION_FORMAT = "retarget-glove-calibration/1"
+#: the largest magnitude of a calibration point's raw value or angle [deg]
+MAX_POINT_VALUE = 1e12
 
 
 def record_length(bits: int, sensors: int = SENSORS) -> int:
@@ -156,12 +163,11 @@ class GloveParser:
         return out
 
     def _next_header(self, start: int) -> int:
-        """Index of the next possible record or error header at or after ``start``."""
+        """Index of the next possible record or error header at or after ``start`` (the
+        buffer's length if there is none); a C-speed search, so junk costs little."""
         buf = self._buffer
-        for k in range(start, len(buf)):
-            if buf[k] in (RECORD_HEADER, ERROR_HEADER):
-                return k
-        return len(buf)
+        found = [k for k in (buf.find(_RECORD_BYTE, start), buf.find(_ERROR_BYTE, start)) if k >= 0]
+        return min(found) if found else len(buf)
 
     def counters(self) -> dict[str, int]:
         """The parser's counts (records, corrupted, skipped_bytes, errors, unplugged, pending)."""
@@ -222,6 +228,27 @@ class GloveCalibration:
         return cls(tuple(sensors), raw, deg)
 
 
+def _is_point_list(points: object) -> bool:
+    """Whether ``points`` is a list of two or more ``[raw, degrees]`` pairs of numbers (not
+    booleans, not strings), each finite with magnitude at most :data:`MAX_POINT_VALUE`:
+    checked before numpy sees them, so no value can overflow or be parsed from text."""
+    return (
+        isinstance(points, list)
+        and len(points) >= 2
+        and all(
+            isinstance(p, list)
+            and len(p) == 2
+            and all(
+                isinstance(v, (int, float))
+                and not isinstance(v, bool)
+                and abs(v) <= MAX_POINT_VALUE
+                for v in p
+            )
+            for p in points
+        )
+    )
+
+
 def parse_glove_calibration(
     data: object, sensors: Sequence[str], source: str = "<memory>"
 ) -> GloveCalibration:
@@ -248,14 +275,12 @@ def parse_glove_calibration(
     raws, degs = [], []
     for name in sensors:
         points = table[name]
-        try:
-            arr = np.array(points, dtype=float)
-        except (TypeError, ValueError):
-            arr = np.zeros((0,))
-        if arr.ndim != 2 or arr.shape[1] != 2 or arr.shape[0] < 2:
+        if not _is_point_list(points):
             raise GloveCalibrationError(
-                f"{source}: sensor {name!r}: expected two or more [raw, degrees] points"
+                f"{source}: sensor {name!r}: expected two or more [raw, degrees] points, "
+                f"numbers of magnitude <= {MAX_POINT_VALUE:g}"
             )
+        arr = np.array(points, dtype=float)
         if not np.all(np.isfinite(arr)) or np.any(np.diff(arr[:, 0]) <= 0):
             raise GloveCalibrationError(
                 f"{source}: sensor {name!r}: points must be finite with strictly increasing raw "

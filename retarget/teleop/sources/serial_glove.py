@@ -24,6 +24,9 @@ from retarget.teleop.devices.cyberglove import (
 from retarget.teleop.devices.layouts import LayoutMapper
 from retarget.teleop.sources.base import Frame, Source
 
+#: the most bytes one poll reads from the port (115200 baud brings about 115 per 10 ms)
+MAX_READ_BYTES = 16384
+
 
 class ByteStream(Protocol):
     """What the glove source needs of a serial port: pyserial's ``Serial`` or a fake."""
@@ -121,13 +124,15 @@ class CyberGloveSource(Source):
         return True
 
     def _read(self) -> bytes:
+        """What the port has, at most :data:`MAX_READ_BYTES` (the rest waits for the next
+        poll: one poll's work stays bounded whatever the port holds)."""
         # pyserial's in_waiting is a byte count (or 0/1 for socket://); with the zero read
         # timeout, read(n) returns what is there, up to n bytes, without blocking
         waiting = getattr(self._serial, "in_waiting", None)
         if waiting == 0:
             return b""
-        data: bytes = self._serial.read(max(waiting or 0, 4096))
-        return data
+        data = self._serial.read(MAX_READ_BYTES)
+        return bytes(data[:MAX_READ_BYTES]) if data else b""
 
     def poll(self, now: float) -> Frame | None:
         if (self._serial is None or self._failed_at is not None) and not self._reopen(now):
