@@ -33,6 +33,7 @@ import zmq
 from meshcat.servers import zmqserver
 
 from retarget.errors import ViewerError
+from retarget.teleop.exposure import warn_if_exposed
 
 DEFAULT_HOST = "127.0.0.1"
 FIRST_WEB_PORT = 7000
@@ -127,7 +128,8 @@ class MeshcatServer:
     """A meshcat server child process; ``web_url`` is what a browser opens.
 
     ``host`` is the address the web server binds to (``127.0.0.1`` keeps it on this machine;
-    ``0.0.0.0`` serves every interface). ``port`` None picks the first free port from 7000.
+    ``0.0.0.0`` serves every interface; any address that is not a loopback one gets one
+    warning on stderr naming it, once the server is up). ``port`` None picks the first free port from 7000.
     Raises :class:`ViewerError` when the port is taken or the host cannot be bound.
     Use as a context manager or call :meth:`close`.
     """
@@ -155,6 +157,8 @@ class MeshcatServer:
         self.zmq_url = info["zmq_url"]
         self.port = int(info["port"])
         self.web_url = browser_url(host, self.port)
+        shown = f"[{host}]" if ":" in host and not host.startswith("[") else host
+        warn_if_exposed(f"{shown}:{self.port}", "the viewer's web server")
 
     def _read_startup(self, port: int | None) -> dict[str, str]:
         assert self.proc.stdout is not None

@@ -15,12 +15,15 @@ import zmq
 
 from retarget.errors import TeleopError
 from retarget.teleop.devices.messages import encode_message
+from retarget.teleop.exposure import warn_if_exposed
 from retarget.teleop.sinks.base import Command, Sink
 
 
 class ZmqPublisher(Sink):
     """Publish slave commands on a ZeroMQ PUB socket bound to ``address``
-    (``tcp://*:5556``, ``tcp://127.0.0.1:5556``). ``joint_names``: the slave's joints;
+    (``tcp://127.0.0.1:5556``; ``tcp://*:5556`` serves every interface, with one warning on
+    stderr naming the address, as for any address that is not a loopback one:
+    :func:`retarget.teleop.exposure.warn_if_exposed`). ``joint_names``: the slave's joints;
     ``arm_names``: with an arm, its joints come first in each message."""
 
     def __init__(
@@ -40,6 +43,7 @@ class ZmqPublisher(Sink):
                 f"cannot publish on {address}: {exc}; give a free tcp://HOST:PORT"
             ) from None
         self.sent = 0
+        warn_if_exposed(address, "the command publisher")
 
     @property
     def endpoint(self) -> str:
