@@ -7,18 +7,40 @@ top-level ``robots/`` and ``urdf/`` folders.
 It also owns the package forms of model files: :func:`portable_reference` turns a URDF path
 into the reference a descriptor stores (``retarget:FILE``, ``example-robot-data:PATH``,
 ``package://NAME/PATH``), and :func:`package_dirs` gives the folders a URDF's
-``package://NAME/...`` mesh URIs resolve against without ``ROS_PACKAGE_PATH``. Nothing here
-touches the file system at import.
+``package://NAME/...`` mesh URIs resolve against without ``ROS_PACKAGE_PATH``.
+
+Containment: a reference never resolves outside the folder it belongs to.
+
+- ``retarget:FILE`` must lie inside the project's ``urdf/`` folder, ``example-robot-data:PATH``
+  inside example-robot-data's ``robots/`` folder, ``package://NAME/PATH`` (as a descriptor's
+  model or as a mesh) inside the folder of the package ``NAME``;
+- a mesh given as a relative path, an absolute path or ``file://PATH`` must lie below one of
+  the model's :func:`package_dirs`: the URDF's own folder, its ROS package (the nearest folder
+  above it that holds a ``package.xml``), and the folders that hold the packages its
+  ``package://`` URIs name.
+
+"Inside" is checked twice: on the path with ``..`` taken lexically (a path may not climb out)
+and on the real path (a symbolic link may not lead out). :func:`mesh_problem` says why a
+mesh is refused; :func:`resolve_package_uri` never returns a refused file.
+
+:class:`NativeOutput` captures what the C and C++ libraries (urdfdom, Pinocchio, MuJoCo) print
+on the process's standard error while a model is built, so the caller can fold it into its one
+error line. Nothing here touches the file system at import.
 """
 
 from __future__ import annotations
 
+import contextlib
 import importlib.util
 import os
 import re
 import sys
+import tempfile
+import threading
 from collections.abc import Sequence
 from pathlib import Path
+from types import TracebackType
+from typing import IO
 
 from retarget.errors import DescriptorError
 from retarget.io.bundled import package_dir
@@ -30,6 +52,14 @@ RETARGET_SCHEME = "retarget:"
 EXAMPLE_ROBOT_DATA_SCHEME = "example-robot-data:"
 PACKAGE_SCHEME = "package://"
 _PACKAGE_URI = re.compile(r"package://+([^/\s\"'<>]+)/")
+#: what a package name may be: a ROS package, a Python distribution folder, example-robot-data
+_PACKAGE_NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.\-]*")
+#: the containment rule of mesh references, as error messages state it
+MESH_RULE = (
+    "accepted: package://NAME/PATH inside the package NAME, or a relative or absolute path "
+    "below the URDF's folder, its ROS package (the folder with the package.xml) or a folder "
+    "that holds the packages it names"
+)
 
 
 def robots_dir() -> Path:
@@ -73,6 +103,30 @@ def _example_robot_data_or_none() -> Path | None:
         return None
 
 
+def _is_dir(path: Path) -> bool:
+    """``path.is_dir()``, False for a path the system cannot take (too long, a NUL)."""
+    try:
+        return path.is_dir()
+    except (OSError, ValueError):
+        return False
+
+
+def _is_file(path: Path) -> bool:
+    """``path.is_file()``, False for a path the system cannot take (too long, a NUL)."""
+    try:
+        return path.is_file()
+    except (OSError, ValueError):
+        return False
+
+
+def _resolved(path: Path) -> Path:
+    """``path.resolve()``, or ``path`` itself where symbolic links loop."""
+    try:
+        return path.resolve()
+    except (OSError, RuntimeError):
+        return path
+
+
 def _env_folders(variable: str) -> list[Path]:
     """The folders of a path-list environment variable (``os.pathsep``-separated)."""
     return [Path(p) for p in os.environ.get(variable, "").split(os.pathsep) if p]
@@ -86,14 +140,14 @@ def package_locations(name: str) -> tuple[Path, ...]:
     entries (``ENTRY/NAME`` or an entry named ``NAME``) and ``AMENT_PREFIX_PATH`` prefixes
     (``PREFIX/share/NAME``) when these variables are set.
     """
-    if name in ("", ".", "..") or "/" in name or os.sep in name:
+    if not is_package_name(name):
         return ()
     found: list[Path] = []
     share = _example_robot_data_or_none()
     if share is not None:
         if name == share.name:
             found.append(share)
-        if (share / "robots" / name).is_dir():
+        if _is_dir(share / "robots" / name):
             found.append(share / "robots" / name)
     if name.isidentifier():
         try:
@@ -101,28 +155,59 @@ def package_locations(name: str) -> tuple[Path, ...]:
         except (ImportError, ValueError):
             spec = None
         for location in (spec.submodule_search_locations or []) if spec is not None else []:
-            if Path(location).is_dir():
+            if _is_dir(Path(location)):
                 found.append(Path(location))
     for entry in _env_folders("ROS_PACKAGE_PATH"):
-        if entry.name == name and entry.is_dir():
+        if entry.name == name and _is_dir(entry):
             found.append(entry)
-        if (entry / name).is_dir():
+        if _is_dir(entry / name):
             found.append(entry / name)
     for prefix in _env_folders("AMENT_PREFIX_PATH"):
-        if (prefix / "share" / name).is_dir():
+        if _is_dir(prefix / "share" / name):
             found.append(prefix / "share" / name)
     return tuple(dict.fromkeys(found))
 
 
+def is_package_name(name: str) -> bool:
+    """True for a name a package folder may have (letters, digits, ``_``, ``.``, ``-``, not
+    starting with a dot): never ``..``, a path or an empty name."""
+    return _PACKAGE_NAME.fullmatch(name) is not None
+
+
+def inside(path: Path, folder: Path) -> bool:
+    """True if ``path`` lies in ``folder`` (or is it), both with ``..`` taken lexically and
+    with symbolic links followed (the file may not exist yet)."""
+    try:
+        lexical = Path(os.path.abspath(path)).is_relative_to(os.path.abspath(folder))
+        real = Path(os.path.realpath(path)).is_relative_to(os.path.realpath(folder))
+    except (OSError, ValueError):  # a path the system cannot take (NUL, too long, loops)
+        return False
+    return lexical and real
+
+
+def climbs_out(rest: str) -> bool:
+    """True if a ``/``-separated relative path leaves its folder (``..`` past the top)."""
+    depth = 0
+    for part in rest.split("/"):
+        if part == "..":
+            depth -= 1
+            if depth < 0:
+                return True
+        elif part not in ("", "."):
+            depth += 1
+    return False
+
+
 def package_file(name: str, rest: str) -> Path | None:
     """The file ``rest`` (a relative ``/``-separated path) of the installed package ``name``
-    (the first of :func:`package_locations` that holds it), or None."""
+    (the first of :func:`package_locations` that holds it), or None; never a file outside the
+    package folder (``..`` past its top, or a symbolic link out of it)."""
     relative = rest.lstrip("/")
-    if not relative:
+    if not relative or climbs_out(relative) or "\0" in relative:
         return None
     for location in package_locations(name):
         candidate = location / relative
-        if candidate.is_file():
+        if _is_file(candidate) and inside(candidate, location):
             return candidate
     return None
 
@@ -138,8 +223,17 @@ def split_package_uri(uri: str) -> tuple[str, str] | None:
 
 def mesh_packages(xml: str) -> tuple[str, ...]:
     """The package names ``NAME`` of every ``package://NAME/...`` URI in a URDF text, in order
-    of first appearance."""
-    return tuple(dict.fromkeys(_PACKAGE_URI.findall(xml)))
+    of first appearance (names no package can have, such as ``..``, are left out)."""
+    return tuple(n for n in dict.fromkeys(_PACKAGE_URI.findall(xml)) if is_package_name(n))
+
+
+def own_package(urdf: Path) -> Path | None:
+    """The ROS package a model file belongs to: the nearest folder above it holding a
+    ``package.xml``, or None."""
+    for folder in urdf.expanduser().absolute().parents:
+        if _is_file(folder / "package.xml"):
+            return folder
+    return None
 
 
 def package_dirs(urdf: Path, xml: str) -> tuple[Path, ...]:
@@ -148,52 +242,203 @@ def package_dirs(urdf: Path, xml: str) -> tuple[Path, ...]:
     ``package://NAME/rest`` is looked up as ``DIR/NAME/rest`` for each folder ``DIR`` returned
     (the convention of Pinocchio's ``package_dirs``, of :func:`resolve_package_uri` for MuJoCo,
     and so of meshcat, which draws the files Pinocchio found); a relative mesh path as
-    ``DIR/path``. The folders, first match first: the URDF's own folder (relative paths); for
-    every ``NAME`` used in ``xml``, each ancestor of the URDF file (as given and with symlinks
-    resolved) holding a folder ``NAME`` -- so a package is found from inside itself or from a
-    sibling package -- then the parent of each of :func:`package_locations` ``(NAME)``
-    (example-robot-data's ``share/`` for ``package://example-robot-data/robots/...``, its
-    ``robots/`` for ``package://<x>_description/...``, installed Python packages, and
-    ``ROS_PACKAGE_PATH`` / ``AMENT_PREFIX_PATH`` when set).
+    ``DIR/path``. The folders, first match first: the URDF's own folder (relative paths); its
+    ROS package (:func:`own_package`), if any; for every ``NAME`` used in ``xml``, each
+    ancestor of the URDF file (as given and with symlinks resolved) holding a package folder
+    ``NAME``: one with a ``package.xml``, the URDF's own package (the folder ``NAME`` the URDF
+    lies in) or a sibling of it (the layout of a workspace; never at the file-system root) --
+    then the parent of each of :func:`package_locations` ``(NAME)`` (example-robot-data's
+    ``share/`` for ``package://example-robot-data/robots/...``, its ``robots/`` for
+    ``package://<x>_description/...``, installed Python packages, and ``ROS_PACKAGE_PATH`` /
+    ``AMENT_PREFIX_PATH`` when set).
 
-    This is the one place package folders are computed; :func:`retarget.model.urdf_tree.
-    process_urdf` stores the result as ``UrdfSource.package_dirs``.
+    These folders are also the bounds of the model's plain mesh paths (see the module
+    docstring). This is the one place package folders are computed;
+    :func:`retarget.model.urdf_tree.process_urdf` stores the result as
+    ``UrdfSource.package_dirs``.
     """
     folder = urdf.expanduser().absolute().parent
     dirs = [folder]
+    own = own_package(urdf)
+    if own is not None:
+        dirs.append(own)
     names = mesh_packages(xml)
     if names:
-        starts = dict.fromkeys((folder, folder.resolve()))
+        starts = dict.fromkeys((folder, _resolved(folder)))
         ancestors = [a for start in starts for a in (start, *start.parents)]
+        inner = set(ancestors)  # the URDF's folder and every folder above it
+        workspaces = {a for a in ancestors for n in names if a / n in inner}
+        if own is not None:
+            workspaces.add(own.parent)
+        workspaces -= {Path(a.anchor) for a in ancestors}
         for name in names:
-            dirs += [a for a in ancestors if (a / name).is_dir()]
+            for a in ancestors:
+                package = a / name
+                if _is_dir(package) and (
+                    a in workspaces or package in inner or _is_file(package / "package.xml")
+                ):
+                    dirs.append(a)
             dirs += [location.parent for location in package_locations(name)]
     return tuple(dict.fromkeys(dirs))
+
+
+def _mesh_candidates(
+    uri: str, package_dirs: Sequence[Path], bound: bool = True
+) -> tuple[list[tuple[Path, Path]], str]:
+    """The files a mesh URI may mean, each with the folder it must stay in, first match
+    first; or no candidate and the reason it is refused. ``bound=False`` takes an absolute
+    path as it is (the lookup), ``True`` bounds it by ``package_dirs`` too (the rule)."""
+    if "\0" in uri:
+        return [], "it holds a NUL character"
+    parts = split_package_uri(uri)
+    if parts is not None:
+        name, rest = parts
+        if not is_package_name(name):
+            return [], f"{name!r} is not a package name"
+        rest = rest.lstrip("/")
+        if climbs_out(rest):
+            return [], f"its path climbs out of the package {name!r}"
+        return [(folder / name / rest, folder / name) for folder in package_dirs], ""
+    if uri.startswith(PACKAGE_SCHEME):
+        return [], "it names no package"
+    path = Path(uri.removeprefix("file://"))
+    if not str(path) or str(path) == ".":
+        return [], "it names no file"
+    if path.is_absolute() and not bound:
+        return [(path, Path(path.anchor))], ""
+    candidates = [path] if path.is_absolute() else [folder / path for folder in package_dirs]
+    found: list[tuple[Path, Path]] = []
+    for candidate in candidates:
+        root = next((folder for folder in package_dirs if inside(candidate, folder)), None)
+        if root is not None:
+            found.append((candidate, root))
+    if not found:
+        return [], "it lies outside the model's folders"
+    return found, ""
+
+
+def mesh_problem(uri: str, package_dirs: Sequence[Path]) -> str | None:
+    """Why a mesh URI of a model is refused (see the module docstring), or None when it stays
+    inside its package or the model's folders (whether or not the file exists).
+
+    A file found first through a symbolic link that leads out of its folder is refused too.
+    :func:`retarget.model.urdf_tree.process_urdf` refuses a model with such a mesh.
+    """
+    found, problem = _mesh_candidates(uri, package_dirs)
+    if problem:
+        return problem
+    for candidate, root in found:
+        if _is_file(candidate):
+            if inside(candidate, root):
+                return None
+            real = os.path.realpath(candidate)
+            return f"it leads out of {root} (through a symbolic link) to {real}"
+    return None
 
 
 def resolve_package_uri(uri: str, package_dirs: Sequence[Path]) -> str | None:
     """A real file path for a mesh URI of a URDF, or None if no such file exists.
 
     ``package://NAME/rest`` is ``DIR/NAME/rest`` for the first package folder ``DIR`` holding
-    it (see :func:`package_dirs`); ``file://PATH`` and absolute paths are taken as they are; a
-    relative path is ``DIR/path``.
+    it (see :func:`package_dirs`), never a file outside ``DIR/NAME``; a relative path is
+    ``DIR/path`` inside one of the folders; ``file://PATH`` and absolute paths are taken as
+    they are (the models :func:`retarget.model.urdf_tree.process_urdf` returns hold none
+    outside their folders: :func:`mesh_problem`).
     """
-    if uri.startswith("file://"):
-        uri = uri.removeprefix("file://")
-    parts = split_package_uri(uri)
-    if parts is None:
-        if uri.startswith(PACKAGE_SCHEME) or not uri:
-            return None
-        path = Path(uri)
-        if path.is_absolute():
-            return str(path) if path.is_file() else None
-        relative = path
-    else:
-        relative = Path(parts[0], parts[1])
-    for folder in package_dirs:
-        if (folder / relative).is_file():
-            return str(folder / relative)
+    found, _ = _mesh_candidates(uri, package_dirs, bound=False)
+    for candidate, root in found:
+        if _is_file(candidate):
+            return str(candidate) if inside(candidate, root) else None
     return None
+
+
+#: at most this many bytes of a C library's output are read back, and this many characters
+#: of it go into an error line
+_NATIVE_READ = 1 << 16
+_NATIVE_SHOWN = 300
+_NATIVE_LOCK = threading.RLock()
+#: urdfdom's "at line 148 in /project/urdfdom/.../joint.cpp" lines after each message
+_SOURCE_LINE = re.compile(r"^at line \d+ in \S+$")
+
+
+def native_summary(text: str, limit: int = _NATIVE_SHOWN) -> str:
+    """What a C or C++ library printed, as one short clause: message lines joined by ``; ``
+    (``Error:`` / ``WARNING:`` prefixes and urdfdom's source locations left out, repeats
+    dropped), cut to ``limit`` characters."""
+    seen: list[str] = []
+    for raw in text.splitlines():
+        line = " ".join(raw.split())
+        for prefix in ("Error:", "ERROR:", "WARNING:", "Warning:"):
+            line = line.removeprefix(prefix).strip()
+        if line and not _SOURCE_LINE.match(line) and line not in seen:
+            seen.append(line)
+    summary = "; ".join(seen)
+    return summary if len(summary) <= limit else summary[: limit - 3].rstrip() + "..."
+
+
+class NativeOutput:
+    """Capture, for the span of a ``with`` block, what native code (urdfdom, Pinocchio, MuJoCo)
+    writes to the process's standard error, at the file-descriptor level.
+
+    File descriptor 2 is pointed at a temporary file on entry and restored on exit (also when
+    the block raises); the text is in :attr:`text` after the block, and :meth:`summary`
+    shortens it for an error line. Blocks of all threads take one lock, so two captures never
+    interleave; anything else the process writes to fd 2 meanwhile lands in the capture too.
+    When the block succeeds and ``note`` is given, what was captured is printed afterwards as
+    one line ``note: NOTE: ...`` on ``sys.stderr`` (a library's warning is shown, shortened,
+    instead of its raw lines); with ``note=None`` it is dropped. Where fd 2 cannot be
+    duplicated (it is closed), nothing is captured.
+    """
+
+    def __init__(self, note: str | None = None) -> None:
+        self.note = note
+        self.text = ""
+        self._saved: int | None = None
+        self._file: IO[bytes] | None = None
+
+    def __enter__(self) -> NativeOutput:
+        _NATIVE_LOCK.acquire()
+        try:
+            sys.stderr.flush()
+            self._file = tempfile.TemporaryFile(prefix="retarget-native-")
+            self._saved = os.dup(2)
+            os.dup2(self._file.fileno(), 2)
+        except (OSError, ValueError, AttributeError):
+            self._restore()
+        return self
+
+    def _restore(self) -> None:
+        if self._saved is not None:
+            os.dup2(self._saved, 2)
+            os.close(self._saved)
+            self._saved = None
+        if self._file is not None:
+            try:
+                self._file.seek(0)
+                self.text = self._file.read(_NATIVE_READ).decode("utf-8", errors="replace")
+            finally:
+                self._file.close()
+                self._file = None
+
+    def __exit__(
+        self,
+        kind: type[BaseException] | None,
+        value: BaseException | None,
+        traceback: TracebackType | None,
+    ) -> None:
+        try:
+            with contextlib.suppress(OSError, ValueError, AttributeError):
+                sys.stderr.flush()
+            self._restore()
+        finally:
+            _NATIVE_LOCK.release()
+        if kind is None and self.note is not None and self.summary():
+            print(f"note: {self.note}: {self.summary()}", file=sys.stderr)
+
+    def summary(self) -> str:
+        """The captured text shortened to one clause (:func:`native_summary`); ``""`` when
+        nothing was printed."""
+        return native_summary(self.text)
 
 
 def _site_folders() -> list[Path]:

@@ -4,11 +4,30 @@ larger robot, add the descriptor's frames as fixed links, and read mimic joints.
 Everything works on the XML text with the standard library, so ``retarget list`` can count a
 hand's joints without importing Pinocchio. The processed text is what Pinocchio, MuJoCo and
 the viewer all load, so all three see the same links and frames.
+
+Limits: a model is refused, with one :class:`~retarget.errors.DescriptorError` naming the file,
+the element and the limit, before Pinocchio or MuJoCo reads it, when
+
+- the file is larger than :data:`MAX_MODEL_BYTES` (16 MiB), its XML nests deeper than
+  :data:`MAX_XML_DEPTH` (64) or holds more than :data:`MAX_XML_ELEMENTS` (200,000) elements;
+- it has more than :data:`MAX_LINKS` links or :data:`MAX_JOINTS` joints (1,000 each), a link
+  or joint without a name or two of one name, or a path of more than :data:`MAX_TREE_DEPTH`
+  (64) links from the root to a leaf;
+- a number of the URDF elements Pinocchio and MuJoCo read is not a plain finite decimal
+  number (``nan``, ``inf``, ``1e999``, ``0x10``, ``1_0`` are refused), a vector has the wrong
+  count, or a value is out of range: lengths [m], angles [rad], axes, joint limits and mimic
+  multipliers and offsets within +-:data:`MAX_GEOMETRY` (1e4); masses, inertias, efforts,
+  velocities, damping, friction, safety-controller and calibration values within
+  +-:data:`MAX_PHYSICAL` (1e9); masses, velocities, sizes, radii, lengths and colours not
+  negative; an axis not zero; a moving joint's ``lower`` not above its ``upper``;
+- a mesh reference leaves its package or the model's folders (the containment rule of
+  :mod:`retarget.model.resources`).
 """
 
 from __future__ import annotations
 
 import math
+import re
 import xml.etree.ElementTree as ET
 from collections.abc import Iterable
 from dataclasses import dataclass
@@ -19,9 +38,13 @@ from retarget.model.descriptor import FrameSpec, HandDescriptor
 from retarget.model.mirror import mirror_urdf
 from retarget.model.resources import (
     EXAMPLE_ROBOT_DATA_SCHEME,
+    MESH_RULE,
     PACKAGE_SCHEME,
     RETARGET_SCHEME,
+    climbs_out,
     example_robot_data_dir,
+    inside,
+    mesh_problem,
     package_dirs,
     package_file,
     package_locations,
@@ -30,6 +53,61 @@ from retarget.model.resources import (
 )
 
 MOVING_TYPES = ("revolute", "continuous", "prismatic")
+
+#: the largest model file read (bytes); URDF and MJCF alike
+MAX_MODEL_BYTES = 16 * 1024 * 1024
+#: the deepest XML nesting of a URDF (a URDF needs 5: robot, link, visual, geometry, mesh)
+MAX_XML_DEPTH = 64
+#: the most XML elements in a URDF
+MAX_XML_ELEMENTS = 200_000
+#: the most links and the most joints in a model file (the largest example-robot-data robot
+#: has 130 links); MuJoCo and Pinocchio take seconds from a few thousand
+MAX_LINKS = 1000
+MAX_JOINTS = 1000
+#: the most links on a path from the root to a leaf (MuJoCo's compile time grows with its
+#: square; a hand on an arm needs about 20)
+MAX_TREE_DEPTH = 64
+#: the bound on |x| of lengths [m], angles [rad], axes, joint limits, mimic factors
+MAX_GEOMETRY = 1e4
+#: the bound on |x| of masses [kg], inertias [kg m^2], efforts, velocities, damping, friction
+MAX_PHYSICAL = 1e9
+
+#: a plain decimal number as urdfdom and MuJoCo both read it
+_NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
+_G, _P = MAX_GEOMETRY, MAX_PHYSICAL
+#: element tag -> attribute -> (how many numbers, bound on |x|, must not be negative)
+_JOINT_NUMBERS: dict[str, dict[str, tuple[int, float, bool]]] = {
+    "origin": {"xyz": (3, _G, False), "rpy": (3, _G, False)},
+    "axis": {"xyz": (3, _G, False)},
+    "limit": {
+        "lower": (1, _G, False),
+        "upper": (1, _G, False),
+        "effort": (1, _P, False),
+        "velocity": (1, _P, True),
+    },
+    "mimic": {"multiplier": (1, _G, False), "offset": (1, _G, False)},
+    "dynamics": {"damping": (1, _P, False), "friction": (1, _P, False)},
+    "safety_controller": {
+        "soft_lower_limit": (1, _P, False),
+        "soft_upper_limit": (1, _P, False),
+        "k_position": (1, _P, False),
+        "k_velocity": (1, _P, False),
+    },
+    "calibration": {"rising": (1, _P, False), "falling": (1, _P, False)},
+}
+_INERTIAL_NUMBERS: dict[str, dict[str, tuple[int, float, bool]]] = {
+    "origin": _JOINT_NUMBERS["origin"],
+    "mass": {"value": (1, _P, True)},
+    "inertia": {k: (1, _P, False) for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")},
+}
+_SHAPE_NUMBERS: dict[str, dict[str, tuple[int, float, bool]]] = {
+    "box": {"size": (3, _G, True)},
+    "cylinder": {"radius": (1, _G, True), "length": (1, _G, True)},
+    "capsule": {"radius": (1, _G, True), "length": (1, _G, True)},
+    "sphere": {"radius": (1, _G, True)},
+    "mesh": {"scale": (3, _G, False)},
+}
+_COLOR_NUMBERS: dict[str, tuple[int, float, bool]] = {"rgba": (4, _G, True)}
 
 
 @dataclass(frozen=True)
@@ -77,6 +155,23 @@ def _urdf_files(folder: Path, limit: int = 400) -> list[str]:
     return found
 
 
+def _is_file(path: Path) -> bool:
+    try:
+        return path.is_file()
+    except (OSError, ValueError):  # too long, a NUL character
+        return False
+
+
+def _contained(descriptor: HandDescriptor, path: Path, folder: Path, what: str) -> None:
+    """Refuse a ``retarget:`` / ``example-robot-data:`` reference that leaves its folder."""
+    if not inside(path, folder):
+        raise DescriptorError(
+            f"hand {descriptor.name!r}: field 'urdf': {descriptor.urdf!r} points outside "
+            f"{what} ({folder}); accepted: a file inside that folder (no '..' that climbs out of "
+            "it, no symbolic link that leads out of it)"
+        )
+
+
 def locate_urdf(descriptor: HandDescriptor) -> Path:
     """The URDF file a descriptor's ``urdf`` field points at (no file is read).
 
@@ -85,19 +180,26 @@ def locate_urdf(descriptor: HandDescriptor) -> Path:
     ``PATH`` of the installed package ``NAME`` (see
     :func:`retarget.model.resources.package_locations`), anything else a path (relative to
     the descriptor's folder). :func:`retarget.model.resources.portable_reference` writes these
-    forms.
+    forms. The three package forms must stay inside their folder (checked on the path with
+    ``..`` taken and on the real path): one that climbs or links out of it is refused.
     """
     ref = descriptor.urdf
     hint = ""
+    if "\0" in ref:
+        raise DescriptorError(
+            f"hand {descriptor.name!r}: field 'urdf': {ref!r} holds a NUL character; {_ACCEPTED}"
+        )
     if ref.startswith(RETARGET_SCHEME):
         folder = urdf_dir()
         path = folder / ref.removeprefix(RETARGET_SCHEME)
+        _contained(descriptor, path, folder, "the project's urdf folder")
         hint = f"; files there: {choice_list(sorted(p.name for p in folder.glob('*.urdf')))}"
     elif ref.startswith(EXAMPLE_ROBOT_DATA_SCHEME):
         robots = example_robot_data_dir() / "robots"
         rel = ref.removeprefix(EXAMPLE_ROBOT_DATA_SCHEME)
         path = robots / rel
-        if not path.is_file():
+        _contained(descriptor, path, robots, "example-robot-data's robots folder")
+        if not _is_file(path):
             hint = close_matches(rel, _urdf_files(robots))
     elif ref.startswith(PACKAGE_SCHEME):
         parts = split_package_uri(ref)
@@ -105,6 +207,12 @@ def locate_urdf(descriptor: HandDescriptor) -> Path:
         found = package_file(name, rest) if rest else None
         if found is not None:
             return found
+        if climbs_out(rest.lstrip("/")):
+            raise DescriptorError(
+                f"hand {descriptor.name!r}: field 'urdf': {ref!r} points outside the package "
+                f"{name!r}; accepted: package://NAME/PATH with PATH inside the package (no '..' "
+                "that climbs out of it, no symbolic link that leads out of it)"
+            )
         locations = package_locations(name) if name else ()
         if not locations:
             raise DescriptorError(
@@ -119,9 +227,12 @@ def locate_urdf(descriptor: HandDescriptor) -> Path:
             f"{close_matches(rest, files)}; URDFs there: {choice_list(files) or '(none)'}"
         )
     else:
-        path = Path(ref).expanduser()
+        try:
+            path = Path(ref).expanduser()
+        except RuntimeError:  # no home folder to expand '~' into
+            path = Path(ref)
         path = path if path.is_absolute() else descriptor.folder / path
-    if not path.is_file():
+    if not _is_file(path):
         raise DescriptorError(
             f"hand {descriptor.name!r}: field 'urdf': file not found: {path}{hint} ({_ACCEPTED})"
         )
@@ -160,11 +271,17 @@ def _read_text(path: Path, hand: str) -> tuple[bytes, str]:
     (:func:`retarget.model.mjcf.mjcf_to_urdf`), so everything downstream sees one format.
     """
     try:
-        data = path.read_bytes()
+        with path.open("rb") as file:
+            data = file.read(MAX_MODEL_BYTES + 1)
     except OSError as exc:
         raise DescriptorError(
             f"hand {hand!r}: field 'urdf': {path} cannot be read: {exc}"
         ) from None
+    if len(data) > MAX_MODEL_BYTES:
+        raise DescriptorError(
+            f"hand {hand!r}: field 'urdf': {path} is larger than {MAX_MODEL_BYTES} bytes, the "
+            "limit for a model file"
+        )
     if _root_tag(data) == "mujoco":
         # deferred: MuJoCo (about 0.1 s) loads only for an MJCF model, not for `retarget list`
         from retarget.model.mjcf import mjcf_to_urdf
@@ -174,17 +291,183 @@ def _read_text(path: Path, hand: str) -> tuple[bytes, str]:
     return data, data.decode("utf-8", errors="replace")
 
 
+def parse_model_xml(data: bytes, where: str) -> ET.Element:
+    """The root element of a model's XML text, read within :data:`MAX_XML_DEPTH` and
+    :data:`MAX_XML_ELEMENTS` (entity expansion is bounded by the XML parser itself)."""
+    parser: ET.XMLPullParser[ET.Element] = ET.XMLPullParser(events=("start", "end"))
+    root: ET.Element | None = None
+    depth = count = 0
+    try:
+        for start in range(0, max(len(data), 1), 1 << 16):
+            parser.feed(data[start : start + (1 << 16)])
+            for item in parser.read_events():
+                event, element = item[0], item[-1]
+                if event == "end":
+                    depth -= 1
+                    continue
+                depth, count = depth + 1, count + 1
+                if root is None and isinstance(element, ET.Element):
+                    root = element
+                if depth > MAX_XML_DEPTH:
+                    raise DescriptorError(
+                        f"{where}: XML nested deeper than {MAX_XML_DEPTH} elements, the limit "
+                        "for a model file"
+                    )
+                if count > MAX_XML_ELEMENTS:
+                    raise DescriptorError(
+                        f"{where}: more than {MAX_XML_ELEMENTS} XML elements, the limit for a "
+                        "model file"
+                    )
+        parser.close()
+    except ET.ParseError as exc:
+        raise DescriptorError(f"{where} is not valid XML: {exc}") from None
+    if root is None:  # pragma: no cover - a document without an element does not parse
+        raise DescriptorError(f"{where} is not valid XML: no element")
+    return root
+
+
+def _check_names(robot: ET.Element, where: str) -> None:
+    """At most :data:`MAX_LINKS` links and :data:`MAX_JOINTS` joints, each named, no name
+    used twice."""
+    for kind, limit in (("link", MAX_LINKS), ("joint", MAX_JOINTS)):
+        elements = robot.findall(kind)
+        if len(elements) > limit:
+            raise DescriptorError(
+                f"{where} has {len(elements)} <{kind}> elements; at most {limit} are accepted"
+            )
+        seen: set[str] = set()
+        for element in elements:
+            name = element.get("name")
+            if not name:
+                raise DescriptorError(
+                    f"{where}: a <{kind}> has no name; accepted: every {kind} named, each name once"
+                )
+            if name in seen:
+                raise DescriptorError(
+                    f"{where}: two <{kind}> elements are named {name!r}; accepted: every {kind} "
+                    "named, each name once"
+                )
+            seen.add(name)
+
+
+def _numbers(text: str, count: int, bound: float, positive: bool, label: str) -> list[float]:
+    """The numbers of one attribute, checked: ``count`` plain finite decimals, |x| <= bound,
+    none negative when ``positive``."""
+    tokens = text.split()
+    what = "a finite number" if count == 1 else f"{count} finite numbers"
+    values = []
+    for token in tokens:
+        value = float(token) if _NUMBER.fullmatch(token) else math.nan
+        values.append(value)
+    if len(tokens) != count or not all(math.isfinite(v) for v in values):
+        raise DescriptorError(f"{label}={text[:80]!r} is not {what}")
+    for value in values:
+        if abs(value) > bound:
+            raise DescriptorError(
+                f"{label}={text[:80]!r}: {value:g} is beyond the limit |x| <= {bound:g} (lengths "
+                f"[m], angles [rad], axes, joint limits, mimic factors: {MAX_GEOMETRY:g}; "
+                f"masses, inertias, efforts, velocities, damping, friction: {MAX_PHYSICAL:g})"
+            )
+        if positive and value < 0:
+            raise DescriptorError(f"{label}={text[:80]!r} is negative; accepted: a value >= 0")
+    return values
+
+
+def _check_element(
+    element: ET.Element, table: dict[str, tuple[int, float, bool]], label: str
+) -> dict[str, list[float]]:
+    values = {}
+    for attribute, (count, bound, positive) in table.items():
+        text = element.get(attribute)
+        if text is not None:
+            values[attribute] = _numbers(text, count, bound, positive, f"{label}: {attribute}")
+    return values
+
+
+def _check_numbers(robot: ET.Element, where: str) -> None:
+    """Every number Pinocchio or MuJoCo reads from the (sub)tree, checked (module docstring)."""
+    for material in robot.findall("material"):
+        for color in material.findall("color"):
+            _check_element(
+                color, _COLOR_NUMBERS, f"{where}: material {material.get('name')!r} <color>"
+            )
+    for joint in robot.findall("joint"):
+        name = joint.get("name")
+        found: dict[str, dict[str, list[float]]] = {}
+        for child in joint:
+            table = _JOINT_NUMBERS.get(str(child.tag))
+            if table is not None:
+                label = f"{where}: joint {name!r} <{child.tag}>"
+                found[str(child.tag)] = _check_element(child, table, label)
+        axis = found.get("axis", {}).get("xyz")
+        if axis is not None and math.hypot(*axis) < 1e-9:
+            raise DescriptorError(
+                f"{where}: joint {name!r} <axis>: xyz={joint.find('axis').get('xyz')!r} "  # type: ignore[union-attr]
+                "has no direction; accepted: a non-zero vector"
+            )
+        lower, upper = (found.get("limit", {}).get(k, [-math.inf])[0] for k in ("lower", "upper"))
+        if joint.get("type") in ("revolute", "prismatic") and lower > upper > -math.inf:
+            raise DescriptorError(
+                f"{where}: joint {name!r} <limit>: lower={lower:g} is above upper={upper:g}; "
+                "accepted: lower <= upper"
+            )
+    for link in robot.findall("link"):
+        name = link.get("name")
+        for inertial in link.findall("inertial"):
+            for child in inertial:
+                table = _INERTIAL_NUMBERS.get(str(child.tag))
+                if table is not None:
+                    label = f"{where}: link {name!r} <inertial><{child.tag}>"
+                    _check_element(child, table, label)
+        for tag in ("visual", "collision"):
+            for element in link.findall(tag):
+                for origin in element.findall("origin"):
+                    label = f"{where}: link {name!r} <{tag}><origin>"
+                    _check_element(origin, _JOINT_NUMBERS["origin"], label)
+                for shape in element.findall("geometry/*"):
+                    table = _SHAPE_NUMBERS.get(str(shape.tag))
+                    if table is not None:
+                        label = f"{where}: link {name!r} <{tag}><{shape.tag}>"
+                        _check_element(shape, table, label)
+                for color in element.findall("material/color"):
+                    label = f"{where}: link {name!r} <{tag}><material><color>"
+                    _check_element(color, _COLOR_NUMBERS, label)
+
+
+def _check_meshes(robot: ET.Element, dirs: tuple[Path, ...], where: str) -> None:
+    """Every mesh of the (sub)tree names a file, inside its package or the model's folders
+    (:func:`retarget.model.resources.mesh_problem`)."""
+    for link in robot.findall("link"):
+        for tag in ("visual", "collision"):
+            for mesh in link.findall(f"{tag}/geometry/mesh"):
+                uri = mesh.get("filename", "")
+                label = f"{where}: link {link.get('name')!r} <{tag}> mesh"
+                if not uri.strip():
+                    raise DescriptorError(
+                        f"{label} has no filename; accepted: a mesh file, {MESH_RULE}"
+                    )
+                problem = mesh_problem(uri, dirs)
+                if problem is not None:
+                    raise DescriptorError(
+                        f"{label} {uri[:200]!r} is refused: {problem}; {MESH_RULE}"
+                    )
+
+
 def _float_attr(element: ET.Element, name: str, default: float, where: str) -> float:
     text = element.get(name)
     if text is None:
         return default
-    try:
-        value = float(text)
-    except ValueError:
-        value = math.nan
-    if not math.isfinite(value):
-        raise DescriptorError(f"{where}: {name}={text!r} is not a finite number")
-    return value
+    return _numbers(text, 1, MAX_GEOMETRY, False, f"{where}: {name}")[0]
+
+
+def _check_frame(spec: FrameSpec, hand: str) -> None:
+    """An added frame's offset within the limits of a URDF origin."""
+    for attribute, values in (("xyz", spec.xyz), ("rpy", spec.rpy)):
+        if not all(math.isfinite(v) and abs(v) <= MAX_GEOMETRY for v in values):
+            raise DescriptorError(
+                f"hand {hand!r}: field 'frames': frame {spec.name!r} {attribute} = "
+                f"{list(values)} must be 3 finite numbers within +-{MAX_GEOMETRY:g}"
+            )
 
 
 def _children(robot: ET.Element) -> dict[str, list[ET.Element]]:
@@ -266,6 +549,7 @@ def _depth_first(robot: ET.Element, root: str) -> tuple[list[ET.Element], set[st
         return sorted(children.get(link, []), key=lambda j: j.get("name", ""))
 
     # Iterative pre-order (a deep or cyclic URDF must not exhaust Python's recursion).
+    depth = {root: 1}
     stack = list(reversed(sorted_children(root)))
     while stack:
         joint = stack.pop()
@@ -278,6 +562,13 @@ def _depth_first(robot: ET.Element, root: str) -> tuple[list[ET.Element], set[st
                 "a cycle or a link has two parents; a URDF must be a tree"
             )
         seen.add(link)
+        parent = joint.find("parent")
+        depth[link] = depth.get(parent.get("link", "") if parent is not None else "", 0) + 1
+        if depth[link] > MAX_TREE_DEPTH:
+            raise DescriptorError(
+                f"the path from the root link {root!r} to link {link!r} passes more than "
+                f"{MAX_TREE_DEPTH} links, the limit for a model"
+            )
         stack.extend(reversed(sorted_children(link)))
     return order, seen
 
@@ -390,23 +681,22 @@ def process_urdf(descriptor: HandDescriptor, extra_frames: Iterable[FrameSpec] =
     A model that cannot make a hand raises one :class:`~retarget.errors.DescriptorError`
     naming the hand, the field and what is accepted, before anything is built: a root link
     not in the URDF or with nothing below it, several root links (no ``root_link`` given), no
-    moving joint, a joint naming an undefined link, links that do not form a tree, and a mimic
-    joint whose leader is missing, outside the sub-tree, fixed, or itself a mimic joint.
+    moving joint, a joint naming an undefined link, links that do not form a tree, a mimic
+    joint whose leader is missing, outside the sub-tree, fixed, or itself a mimic joint, an
+    added frame named like a link or joint of the URDF, and a model beyond the limits of the
+    module docstring (size, counts, depth, numbers, mesh containment).
     """
     hand = descriptor.name
     path = locate_urdf(descriptor)
     data, text = _read_text(path, hand)
-    try:
-        robot = ET.fromstring(data)
-    except ET.ParseError as exc:
-        raise DescriptorError(
-            f"hand {hand!r}: field 'urdf': {path} is not valid XML: {exc}"
-        ) from exc
+    in_file = f"hand {hand!r}: field 'urdf': {path}"
+    robot = parse_model_xml(data, in_file)
     if robot.tag != "robot":
         raise DescriptorError(
             f"hand {hand!r}: field 'urdf': {path} has root <{robot.tag}>, not <robot> (a URDF) "
             "or <mujoco> (an MJCF)"
         )
+    _check_names(robot, in_file)
     all_joints = {j.get("name", ""): j.get("type", "") for j in robot.findall("joint")}
     parent_of = {_child_link(j): j.find("parent") for j in robot.findall("joint")}
     known = {link.get("name", "") for link in robot.findall("link")}
@@ -418,6 +708,9 @@ def process_urdf(descriptor: HandDescriptor, extra_frames: Iterable[FrameSpec] =
         root = cut
     else:
         root = _root_of(robot, hand, path)
+    _check_numbers(robot, in_file)
+    dirs = package_dirs(path, text)
+    _check_meshes(robot, dirs, in_file)
     if descriptor.mirrored:  # a left hand from a right one: reflected through the root's x-z
         robot = ET.fromstring(mirror_urdf(ET.tostring(robot, encoding="unicode")))
     links = {link.get("name", "") for link in robot.findall("link")}
@@ -432,9 +725,17 @@ def process_urdf(descriptor: HandDescriptor, extra_frames: Iterable[FrameSpec] =
             limit.set("lower", repr(-math.pi))
             limit.set("upper", repr(math.pi))
     specs = [descriptor.palm, *descriptor.fingertips.values(), *extra_frames]
+    joint_names = {j.get("name", "") for j in robot.findall("joint")}
     for spec in specs:
         if spec is None or not spec.added:
             continue
+        _check_frame(spec, hand)
+        if spec.name in joint_names or f"{spec.name}_fixed" in joint_names:
+            raise DescriptorError(
+                f"hand {hand!r}: field 'frames': the added frame {spec.name!r} has the name of a "
+                "joint of the URDF, so two frames would answer to it; rename the added frame "
+                f'(name = "{spec.name}_frame" in its table)'
+            )
         if spec.parent not in links:
             raise DescriptorError(
                 f"hand {hand!r}: field 'frames': frame {spec.name!r} has parent "
@@ -448,6 +749,7 @@ def process_urdf(descriptor: HandDescriptor, extra_frames: Iterable[FrameSpec] =
             )
         robot.extend(_frame_joint(spec))
         links.add(spec.name)
+        joint_names.add(f"{spec.name}_fixed")
     try:
         moving, reached = _depth_first(robot, root)
     except DescriptorError as exc:
@@ -475,7 +777,7 @@ def process_urdf(descriptor: HandDescriptor, extra_frames: Iterable[FrameSpec] =
     mimic = _read_mimic(moving, all_joints, cut, f"hand {hand!r}: field 'urdf': {path}")
     return UrdfSource(
         path=path,
-        package_dirs=package_dirs(path, text),
+        package_dirs=dirs,
         xml=ET.tostring(robot, encoding="unicode"),
         root_link=root,
         moving_joints=tuple(j.get("name", "") for j in moving),
