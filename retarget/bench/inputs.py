@@ -6,8 +6,8 @@
 * real recordings you keep elsewhere, in the folder ``retarget bench --data-dir DIR`` names
   (``$RETARGET_DATA_DIR``), read at bench time only and only if present: e.g.
   ``cyberglove_graspdb14_su01.txt`` (a 22-sensor CyberGlove recording from GraspDB14, whose
-  licence does not allow shipping it; its 23 angle columns are mapped onto the human model's
-  joints by :func:`cyberglove_to_human`).
+  licence does not allow shipping it; read through the shipped ``graspdb14`` device layout by
+  :func:`read_glove`, the one owner of that conversion).
 
 Frames: fingertip vectors are expressed in the hand frame of the project (origin at the wrist,
 +z toward the middle finger, +y toward the thumb of a right hand, +x = y x z out of the palm).
@@ -31,6 +31,7 @@ from retarget.errors import RecordingError
 from retarget.io.bundled import data_dir, demo_recording_path
 from retarget.io.recording import read_recording
 from retarget.model.demo_poses import DEMO_SEQUENCE, HOLD_S, MOVE_S, RATE_HZ
+from retarget.teleop.devices.layouts import load_layout, read_device_text
 
 if TYPE_CHECKING:
     from retarget.io.recording import Recording
@@ -142,83 +143,35 @@ def keypoint_vectors(keypoints: FloatArray, keys: Sequence[str]) -> FloatArray:
 
 
 # --------------------------------------------------------------------------- CyberGlove
-#: The recording's 23 angle columns (after 6 time fields and a switch flag), in file order.
-CYBERGLOVE_COLUMNS: tuple[str, ...] = (
-    "T-TMCJ", "T-MCPJ", "T-IPJ", "TI-AA", "I-MCPJ", "I-PIPJ", "I-DIPJ", "I-AA",
-    "M-MCPJ", "M-PIPJ", "M-DIPJ", "MI-AA", "R-MCPJ", "R-PIPJ", "R-DIPJ", "RM-AA",
-    "L-MCPJ", "L-PIPJ", "L-DIPJ", "LR-AA", "P-Arch", "W-FE", "W-AA",
-)  # fmt: skip
-
-#: human joint <- (column, sign, offset [rad]): q = sign * column + offset. Signs from the
-#: recording itself (a reach-and-grasp: rest -> grasp -> rest): the software reports finger
-#: flexion negative, so flexion columns are negated; the thumb's T-MCPJ rises as the thumb
-#: closes (kept); abductions are positive when the fingers spread at rest. Thumb rotation is
-#: negated (opposition grows more negative) and shifted so the rest reading (-0.68) lands near
-#: the model's origin (0.3). I-AA varies in this file (0.29 spread at rest, 0.07 in the
-#: grasp) although the format says it is unmeasured, while MI-AA stays at -0.06 +- 0.03: the
-#: index abduction is taken from I-AA, MI-AA is unused, the middle finger is the centre line.
-#: LR-AA (little vs ring) drives the little finger's own abduction.
-CYBERGLOVE_TO_HUMAN: dict[str, tuple[str | None, float, float]] = {
-    "wrist_pitch": ("W-FE", -1.0, 0.0),
-    "wrist_yaw": ("W-AA", 1.0, 0.0),
-    "thumb_rotate": ("T-TMCJ", -1.0, -0.38),
-    "thumb_abduction": ("TI-AA", -1.0, 0.0),
-    "thumb_mcp": ("T-MCPJ", 1.0, 0.0),
-    "thumb_ip": ("T-IPJ", -1.0, 0.0),
-    "index_abduction": ("I-AA", 1.0, 0.0),
-    "index_mcp": ("I-MCPJ", -1.0, 0.0),
-    "index_pip": ("I-PIPJ", -1.0, 0.0),
-    "index_dip": ("I-DIPJ", -1.0, 0.0),
-    "middle_abduction": (None, 0.0, 0.0),
-    "middle_mcp": ("M-MCPJ", -1.0, 0.0),
-    "middle_pip": ("M-PIPJ", -1.0, 0.0),
-    "middle_dip": ("M-DIPJ", -1.0, 0.0),
-    "ring_abduction": ("RM-AA", -1.0, 0.0),
-    "ring_mcp": ("R-MCPJ", -1.0, 0.0),
-    "ring_pip": ("R-PIPJ", -1.0, 0.0),
-    "ring_dip": ("R-DIPJ", -1.0, 0.0),
-    "palm_arch": ("P-Arch", -1.0, 0.0),
-    "pinkie_abduction": ("LR-AA", -1.0, 0.0),
-    "pinkie_mcp": ("L-MCPJ", -1.0, 0.0),
-    "pinkie_pip": ("L-PIPJ", -1.0, 0.0),
-    "pinkie_dip": ("L-DIPJ", -1.0, 0.0),
-}
+#: the device layout the GraspDB14 recordings are read with (``retarget/data/layouts``): one
+#: owner of that conversion, shared with ``retarget teleop --replay ... --layout graspdb14``
+GRASPDB14_LAYOUT = "graspdb14"
 
 
 @dataclass(frozen=True)
 class GloveFrames:
     """A CyberGlove recording on the human model: ``q`` (T, n) [rad] in the hand's joint order,
-    clamped to its limits; ``clamped`` values had to be clamped; ``rate_hz`` from the file."""
+    clamped to its limits; ``clamped`` values had to be clamped (of ``values`` in all);
+    ``rate_hz`` from the file's clock."""
 
     q: FloatArray
     clamped: int
+    values: int
     rate_hz: float
 
-
-def read_cyberglove(path: str | Path) -> tuple[FloatArray, FloatArray]:
-    """(time [s] (T,), angles (T, 23) [rad]) of a GraspDB14 CyberGlove text file."""
-    try:
-        table = np.loadtxt(path, ndmin=2)
-    except (OSError, ValueError) as exc:
-        raise RecordingError(f"{path}: cannot read the CyberGlove recording: {exc}") from exc
-    if table.shape[1] != 7 + len(CYBERGLOVE_COLUMNS):
-        raise RecordingError(
-            f"{path}: expected {7 + len(CYBERGLOVE_COLUMNS)} columns per line (6 time fields, a "
-            f"switch flag, 23 angles), got {table.shape[1]}"
-        )
-    seconds = table[:, 3] * 3600 + table[:, 4] * 60 + table[:, 5]
-    return seconds - seconds[0], table[:, 7:]
+    @property
+    def clamped_fraction(self) -> float:
+        """The share of the recording's joint values outside the model's limits."""
+        return self.clamped / self.values if self.values else 0.0
 
 
-def cyberglove_to_human(hand: Hand, angles: FloatArray, time_s: FloatArray) -> GloveFrames:
-    """Map the 23 CyberGlove columns onto ``hand`` (the human model) by
-    :data:`CYBERGLOVE_TO_HUMAN`, clamping to the joint limits."""
-    q = np.zeros((len(angles), hand.n))
-    for i, joint in enumerate(hand.joint_names):
-        column, sign, offset = CYBERGLOVE_TO_HUMAN[joint]
-        if column is not None:
-            q[:, i] = sign * angles[:, CYBERGLOVE_COLUMNS.index(column)] + offset
+def read_glove(path: str | Path, hand: Hand, layout: str = GRASPDB14_LAYOUT) -> GloveFrames:
+    """A device text recording mapped onto ``hand`` by the shipped device ``layout``
+    (:func:`retarget.teleop.devices.layouts.load_layout`), clamped to the joint limits."""
+    device = load_layout(layout)
+    recording = read_device_text(path, device)
+    q = device.mapper(hand)(recording.values)
     clamped, count = hand.clamp(q)
-    steps = np.diff(time_s)
+    steps = np.diff(recording.time)
     rate = float(1.0 / np.median(steps[steps > 0])) if np.any(steps > 0) else float("nan")
-    return GloveFrames(q=clamped, clamped=count, rate_hz=rate)
+    return GloveFrames(q=clamped, clamped=count, values=int(q.size), rate_hz=rate)

@@ -16,14 +16,14 @@ from retarget.bench.fingertip_adapter import fingertip_available
 from retarget.bench.inputs import (
     CYBERGLOVE_FILE,
     FINGERS,
+    GRASPDB14_LAYOUT,
     MEDIAPIPE_FILE,
-    cyberglove_to_human,
     demo_key_frames,
     demo_recording,
     hand_fingertip_vectors,
     keypoint_vectors,
     load_mediapipe,
-    read_cyberglove,
+    read_glove,
     recording_file,
 )
 from retarget.bench.machine import describe_machine
@@ -111,19 +111,16 @@ def _quality_inputs(stride: int) -> tuple[list[Any], list[str]]:
     notes = []
     glove = recording_file(CYBERGLOVE_FILE)
     if glove is not None:
-        time_s, angles = read_cyberglove(glove)
-        mapped = cyberglove_to_human(human, angles, time_s)
+        mapped = read_glove(glove, human)
         g = mapped.q[::stride]
-        label = f"CyberGlove GraspDB14 ({len(g)} frames, columns mapped by the bench, see notes)"
+        label = f"CyberGlove GraspDB14 ({len(g)} frames, layout {GRASPDB14_LAYOUT})"
         inputs.append(QualityInput(label, "human", q=g))
         notes.append(
             f"CyberGlove: {CYBERGLOVE_FILE} read from the shared data folder at bench time (not "
-            "shipped); its 23 columns mapped onto the human model by "
-            "retarget.bench.inputs.CYBERGLOVE_TO_HUMAN (flexion columns negated, T-MCPJ kept, "
-            "abductions signed so the fingers spread at rest, thumb rotation negated and shifted "
-            "-0.38 rad; index abduction from I-AA, which varies in this file, MI-AA unused), "
-            f"then clamped to the model's limits ({mapped.clamped} values clamped, "
-            f"{mapped.rate_hz:.0f} Hz)"
+            f"shipped) through the shipped device layout {GRASPDB14_LAYOUT!r} "
+            "(retarget/data/layouts), then clamped to the model's limits: "
+            f"{mapped.clamped} of {mapped.values} values ({100 * mapped.clamped_fraction:.1f} %) "
+            f"clamped, {mapped.rate_hz:.0f} Hz"
         )
     else:
         notes.append(f"{CYBERGLOVE_FILE} not found: no CyberGlove quality rows")

@@ -21,16 +21,15 @@ import pytest
 
 from retarget.bench import peers, quality
 from retarget.bench.inputs import (
-    CYBERGLOVE_TO_HUMAN,
     FINGERS,
     demo_recording,
     hand_fingertip_vectors,
     keypoint_vectors,
-    read_cyberglove,
+    read_glove,
 )
 from retarget.bench.report import JSON_NAME, MARKDOWN_NAME
 from retarget.bench.run import run_benchmarks
-from retarget.errors import RecordingError
+from retarget.errors import DeviceDataError
 from retarget.mappings import METHODS
 from retarget.model.registry import load_hand
 
@@ -267,11 +266,20 @@ def test_keypoint_hand_frame_convention() -> None:
     assert v[2] > 0.15 and v[1] > 0  # toward the fingers (+z) and the thumb side (+y)
 
 
-def test_cyberglove_mapping_covers_every_human_joint(tmp_path: Path) -> None:
+def test_the_bench_reads_gloves_through_the_shipped_layout(tmp_path: Path) -> None:
     from retarget.model.registry import load_hand
 
-    assert set(CYBERGLOVE_TO_HUMAN) == set(load_hand("human").joint_names)
-    bad = tmp_path / "glove.txt"
+    human = load_hand("human")
+    line = "2014 11 28 8 42 {s:.3f} 1 " + " ".join(["0.0"] * 23) + "\n"
+    glove = tmp_path / "glove.txt"
+    glove.write_text("".join(line.format(s=28.0 + i / 60) for i in range(5)))
+    frames = read_glove(glove, human)
+    assert frames.q.shape == (5, human.n) and frames.values == 5 * human.n
+    assert frames.rate_hz == pytest.approx(60.0, rel=0.05)
+    assert 0.0 <= frames.clamped_fraction <= 1.0
+    bad = tmp_path / "bad.txt"
     bad.write_text("2014 11 28 8 42 28.0 1 0.1 0.2\n")
-    with pytest.raises(RecordingError, match=r"expected 30 columns per line .* got 9"):
-        read_cyberglove(bad)
+    with pytest.raises(
+        DeviceDataError, match=r"line 1 has 9 fields; layout 'graspdb14' expects 30"
+    ):
+        read_glove(bad, human)
