@@ -11,16 +11,99 @@ the project, so every layer may use it; ``retarget`` re-exports every class.
     +-- OutputError, MappingError, ArmError, ViewerError
     +-- TeleopError
         +-- LayoutError, SourceError, GloveCalibrationError
+
+Messages stay short whatever the input: :func:`quote` and :func:`shorten` quote at most
+:data:`QUOTE_CHARS` characters of any value from outside, and a message longer than
+:data:`MAX_MESSAGE_CHARS` is cut in the middle when the error is made.
 """
 
 from __future__ import annotations
 
 import difflib
-from collections.abc import Iterable
+import math
+from collections.abc import Iterable, Mapping
+
+#: at most this many characters of any input value are quoted in a message
+QUOTE_CHARS = 200
+#: a longer message is cut in the middle (a safety net; messages quote inputs with :func:`quote`)
+MAX_MESSAGE_CHARS = 2000
+
+
+def shorten(text: object, limit: int = QUOTE_CHARS) -> str:
+    """``text`` (a path, a name, a line), or its start and end around a mark saying how much was
+    left out when it is longer than ``limit`` characters."""
+    text = str(text)
+    if len(text) <= limit:
+        return text
+    mark = f" ...[{len(text) - limit:,} characters]... "
+    head = max(0, (limit * 2) // 3)
+    tail = max(0, limit - head)
+    return text[:head] + mark + text[len(text) - tail :]
+
+
+def _bounded_repr(value: object, budget: int, depth: int) -> str:
+    if isinstance(value, (str, bytes)):
+        if len(value) <= budget:
+            return repr(value)
+        return repr(value[:budget]) + f"...({len(value):,} characters)"
+    if value is None or isinstance(value, (bool, float)):
+        return repr(value)
+    if isinstance(value, int):
+        if value.bit_length() <= 128:
+            return repr(value)
+        digits = int(value.bit_length() * math.log10(2)) + 1
+        return f"<an integer of about {digits:,} digits>"
+    if isinstance(value, (list, tuple, Mapping)):
+        opening, closing = ("{", "}") if isinstance(value, Mapping) else "[]"
+        if isinstance(value, tuple):
+            opening, closing = "(", ")"
+        if depth >= 3:
+            return f"{opening}...{closing}"
+        items = value.items() if isinstance(value, Mapping) else value
+        parts: list[str] = []
+        used = 2
+        for count, item in enumerate(items):
+            if used > budget or count >= 10:
+                parts.append(f"... ({len(value):,} items)")
+                break
+            if isinstance(value, Mapping):
+                key, val = item
+                part = (
+                    _bounded_repr(key, budget // 2, depth + 1)
+                    + ": "
+                    + _bounded_repr(val, budget // 2, depth + 1)
+                )
+            else:
+                part = _bounded_repr(item, budget // 2, depth + 1)
+            parts.append(part)
+            used += len(part) + 2
+        return opening + ", ".join(parts) + closing
+    try:
+        return shorten(repr(value), budget)
+    except Exception:  # a value whose repr fails is still named
+        return f"<{type(value).__name__}>"
+
+
+def quote(value: object, limit: int = QUOTE_CHARS) -> str:
+    """``repr(value)`` for a message, at most about ``limit`` characters whatever the value: long
+    strings and containers are cut with a count, huge integers give their number of digits."""
+    text = _bounded_repr(value, limit, 0)
+    if len(text) > limit + 40:
+        text = text[:limit] + "..."
+    return text
 
 
 class RetargetError(Exception):
-    """Root of every error raised on bad user input or configuration."""
+    """Root of every error raised on bad user input or configuration.
+
+    A message over :data:`MAX_MESSAGE_CHARS` characters is cut in the middle, so one line on
+    stderr stays one readable line.
+    """
+
+    def __init__(self, *args: object) -> None:
+        if len(args) == 1 and isinstance(args[0], str) and len(args[0]) > MAX_MESSAGE_CHARS:
+            args = (shorten(args[0], MAX_MESSAGE_CHARS),)
+        super().__init__(*args)
 
 
 class DescriptorError(RetargetError):

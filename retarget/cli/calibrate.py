@@ -10,7 +10,8 @@ from typing import Any
 
 from retarget.cli.common import add_command
 from retarget.errors import CalibrationError
-from retarget.io.files import check_writable, refuse_overwriting
+from retarget.io.files import check_writable, output_target, refuse_overwriting
+from retarget.io.limits import label_of
 from retarget.model.calibration import POSE_NAMES, calibrate, save_calibration
 from retarget.model.registry import load_hand
 from retarget.model.subspace import AXES
@@ -64,6 +65,12 @@ def register(subparsers: Any) -> None:
         help="wait for Enter before each pose (default: only when stdin is a terminal)",
     )
     p.add_argument("--no-wait", action="store_true", help="never wait for Enter")
+    p.add_argument(
+        "--force",
+        action="store_true",
+        help="write an output that is a symbolic link (to its target) or a device / FIFO (into "
+        "it); refused otherwise",
+    )
     p.set_defaults(run=run)
 
 
@@ -75,6 +82,16 @@ def _print_result(hand_name: str, where: str, calibration: Any) -> None:
     zero = [a for a, d in zip(AXES, calibration.delta) if d == 0]
     if zero:
         print(f"note: zero range on {', '.join(zero)}: slaves that use it cannot be driven")
+
+
+def _forced_target(path: str | Path) -> Path:
+    """The file a live calibration writes for ``path`` (a forced link's target)."""
+    target, in_place = output_target(path, force=True)
+    if in_place:
+        raise CalibrationError(
+            f"{label_of(path)}: a live calibration writes regular files; give a file path"
+        )
+    return target
 
 
 def run(args: argparse.Namespace) -> int:
@@ -92,7 +109,7 @@ def run(args: argparse.Namespace) -> int:
     )
     inputs = (args.poses, replayed, args.glove_calibration)
     refuse_overwriting(args.output, *inputs)
-    check_writable(args.output)
+    check_writable(args.output, force=args.force)
     poses_output = None
     if args.live:
         if not 0 <= args.countdown <= MAX_COUNTDOWN_S:
@@ -107,11 +124,14 @@ def run(args: argparse.Namespace) -> int:
         if poses_output.suffix.lower() != ".csv":
             raise CalibrationError(f"{poses_output}: the captured poses are CSV; name it *.csv")
         refuse_overwriting(poses_output, args.output, *inputs)
-        check_writable(poses_output)
+        check_writable(poses_output, force=args.force)
+        # the guided session writes both files itself: hand it the real targets of forced links
+        output, poses_output = (_forced_target(p) for p in (args.output, poses_output))
+        args.output = str(output)
     hand = load_hand(args.hand, args.registry)
     if not args.live:
         calibration = calibrate(hand, args.poses)
-        save_calibration(calibration, args.output)
+        save_calibration(calibration, args.output, force=args.force)
         _print_result(hand.name, args.poses, calibration)
         print(f"wrote {args.output}")
         return 0

@@ -75,6 +75,12 @@ def register(subparsers: Any) -> None:
         metavar="FILE",
         help="also write per-frame tracking errors and limit hits (.csv)",
     )
+    p.add_argument(
+        "--force",
+        action="store_true",
+        help="write an output that is a symbolic link (to its target) or a device / FIFO (into "
+        "it); refused otherwise",
+    )
     p.set_defaults(run=run)
 
 
@@ -88,6 +94,8 @@ def _hand_frames(args: argparse.Namespace, hand_name: str, pose_time: FloatArray
         registry=args.registry,
     )
     recording = read_recording(args.glove)
+    if recording.notice:
+        print(f"note: {recording.notice}")
     q_hand = m.map(recording.for_hand(m.master)).q
     if recording.time is None:
         if len(recording) != len(pose_time):
@@ -103,13 +111,13 @@ def _hand_frames(args: argparse.Namespace, hand_name: str, pose_time: FloatArray
 
 def run(args: argparse.Namespace) -> int:
     """Follow the poses, print the tracking summary, write the output atomically."""
-    output = check_output_recording(args.output)
+    output = check_output_recording(args.output, force=args.force)
     errors_path = Path(args.errors) if args.errors else None
     if errors_path is not None and errors_path.suffix.lower() != ".csv":
         raise RecordingError(f"{errors_path}: --errors writes .csv, got {errors_path.suffix!r}")
     for path in (output, errors_path):
         if path is not None:
-            check_writable(path)
+            check_writable(path, force=args.force)
             refuse_overwriting(path, args.input, args.glove, args.calibration)
     if errors_path is not None:
         refuse_overwriting(errors_path, output)
@@ -155,10 +163,12 @@ def run(args: argparse.Namespace) -> int:
     if q_hand is not None:
         names += [follower.model.names[j] for j in follower.model.hand_joint_names]
         values = np.hstack([q_arm, q_hand])
-    write_recording(output, Recording(q=values, joint_names=tuple(names), time=poses.time))
+    write_recording(
+        output, Recording(q=values, joint_names=tuple(names), time=poses.time), force=args.force
+    )
     if errors_path is not None:
         with (
-            atomic_path(errors_path) as tmp,
+            atomic_path(errors_path, force=args.force) as tmp,
             tmp.open("w", newline="", encoding="utf-8") as handle,
         ):
             writer = csv.writer(handle, lineterminator="\n")

@@ -63,12 +63,18 @@ def register(subparsers: Any) -> None:
         "joint_maps folders)",
     )
     p.add_argument("--calibration", metavar="FILE", help="operator calibration (JSON)")
+    p.add_argument(
+        "--force",
+        action="store_true",
+        help="write an output that is a symbolic link (to its target) or a device / FIFO (into "
+        "it); refused otherwise",
+    )
     p.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:
     """Map the recording and write the output atomically."""
-    output = check_output_recording(args.output)
+    output = check_output_recording(args.output, force=args.force)
     options: dict[str, Any] = {}
     if args.scale is not None:
         if args.method != "fingertip":
@@ -105,17 +111,18 @@ def run(args: argparse.Namespace) -> int:
         result = m.map_keypoints(keypoints.keypoints)
     else:
         recording = read_recording(args.input)
-        if recording.truncated_bytes:
-            print(
-                f"note: {recording.source}: dropped a cut-off last line "
-                f"({recording.truncated_bytes} bytes; the recording was interrupted mid-write)"
-            )
+        if recording.notice:
+            print(f"note: {recording.notice}")
         q = recording.for_hand(m.master)
         times, frames = recording.time, len(recording)
         start = time.perf_counter()
         result = m.map(q)
     elapsed = time.perf_counter() - start
-    write_recording(output, Recording(q=result.q, joint_names=m.slave.joint_names, time=times))
+    write_recording(
+        output,
+        Recording(q=result.q, joint_names=m.slave.joint_names, time=times),
+        force=args.force,
+    )
     print(
         f"mapped {frames} frames {m.master.name} -> {m.slave.name} ({m.method}) in "
         f"{elapsed * 1e3:.3f} ms ({elapsed / max(frames, 1) * 1e6:.3f} us/frame)"

@@ -14,7 +14,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from retarget.arrays import check_points
-from retarget.errors import InputError, RecordingError
+from retarget.errors import InputError, RecordingError, quote, shorten
+from retarget.io.limits import MAX_NUMBER, check_array_kind, label_of, read_npz_arrays
 
 FloatArray = NDArray[np.float64]
 KEYPOINTS = 21
@@ -33,30 +34,24 @@ class KeypointRecording:
 
 
 def read_keypoints(path: str | Path) -> KeypointRecording:
-    """Read a ``.npz`` keypoint recording (``keypoints`` (T, 21, 3), optional ``time`` (T,))."""
+    """Read a ``.npz`` keypoint recording (``keypoints`` (T, 21, 3), optional ``time`` (T,)),
+    bounded like every reader (:mod:`retarget.io.limits`); coordinates must be finite within
+    +-1e12 m."""
     path = Path(path)
-    source = str(path)
+    source = label_of(path)
     if path.suffix.lower() != ".npz":
         raise RecordingError(
             f"{source}: keypoint recordings are .npz files with an array 'keypoints' "
-            f"(T, 21, 3) and optionally 'time' (T,); got {path.suffix or '(no extension)'!r}"
+            f"(T, 21, 3) and optionally 'time' (T,); got {quote(path.suffix or '(no extension)', 40)}"
         )
-    try:
-        with np.load(path, allow_pickle=False) as archive:
-            keys = set(archive.files)
-            if "keypoints" not in keys:
-                raise RecordingError(
-                    f"{source}: a keypoint recording needs an array 'keypoints' (T, 21, 3) "
-                    f"(and optionally 'time'); it has {', '.join(sorted(keys)) or 'none'}"
-                )
-            raw = archive["keypoints"]
-            time = np.asarray(archive["time"], dtype=float) if "time" in keys else None
-    except FileNotFoundError:
-        raise RecordingError(f"{source}: file not found") from None
-    except (ValueError, OSError) as exc:
-        if isinstance(exc, RecordingError):
-            raise
-        raise RecordingError(f"{source}: not a readable NPZ file: {exc}") from None
+    arrays, keys = read_npz_arrays(path, RecordingError, source, ("keypoints", "time"))
+    if "keypoints" not in arrays:
+        raise RecordingError(
+            f"{source}: a keypoint recording needs an array 'keypoints' (T, 21, 3) "
+            f"(and optionally 'time'); it has {shorten(', '.join(keys) or 'none', 200)}"
+        )
+    raw = arrays["keypoints"]
+    check_array_kind(raw, "fiub", RecordingError, source, "keypoints", "numbers [m]")
     try:
         keypoints = check_points(raw, KEYPOINTS, f"{source}: 'keypoints'", noun="keypoint")
     except InputError as exc:
@@ -65,11 +60,20 @@ def read_keypoints(path: str | Path) -> KeypointRecording:
         raise RecordingError(
             f"{source}: 'keypoints' must be (T, 21, 3) with T >= 1, got {keypoints.shape}"
         )
-    if time is not None:
+    if np.any(np.abs(keypoints) > MAX_NUMBER):
+        raise RecordingError(f"{source}: 'keypoints' holds coordinates beyond +-{MAX_NUMBER:g} m")
+    time = None
+    if "time" in arrays:
+        check_array_kind(arrays["time"], "fiub", RecordingError, source, "time", "numbers [s]")
+        time = np.asarray(arrays["time"], dtype=float)
         if time.shape != (keypoints.shape[0],):
             raise RecordingError(
                 f"{source}: 'time' must be ({keypoints.shape[0]},), got {time.shape}"
             )
-        if not np.all(np.isfinite(time)) or np.any(np.diff(time) < 0):
+        if (
+            not np.all(np.isfinite(time))
+            or np.any(np.abs(time) > MAX_NUMBER)
+            or np.any(np.diff(time) < 0)
+        ):
             raise RecordingError(f"{source}: 'time' must be finite, non-decreasing seconds")
-    return KeypointRecording(keypoints=keypoints, time=time, source=source)
+    return KeypointRecording(keypoints=keypoints, time=time, source=str(path))

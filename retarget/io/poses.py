@@ -13,6 +13,7 @@ clearly non-unit quaternion is an error naming its line. Writes are atomic.
 from __future__ import annotations
 
 import csv
+import io
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,8 +21,17 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from retarget.errors import PoseFileError, close_matches
+from retarget.errors import PoseFileError, close_matches, quote, shorten
 from retarget.io.files import atomic_path
+from retarget.io.limits import (
+    MAX_COLUMNS,
+    MAX_DATA_BYTES,
+    MAX_FIELD_CHARS,
+    MAX_NUMBER,
+    duplicates,
+    label_of,
+    read_limited,
+)
 from retarget.transforms import matrix_to_quat, quat_to_matrix
 
 FloatArray = NDArray[np.float64]
@@ -75,14 +85,44 @@ def _number(text: str, source: str, line: int, column: str) -> float:
         value = float(text)
     except ValueError:
         raise PoseFileError(
-            f"{source}: line {line}, column {column!r}: {text!r} is not a number"
+            f"{source}: line {line}, column {column!r}: {quote(text)} is not a number"
         ) from None
-    if not math.isfinite(value):
+    if not math.isfinite(value) or abs(value) > MAX_NUMBER:
         raise PoseFileError(
-            f"{source}: line {line}, column {column!r}: value {text!r} is not finite; every "
-            "value must be a finite number (seconds, metres, quaternion components)"
+            f"{source}: line {line}, column {column!r}: value {quote(text)} is not finite "
+            f"within +-{MAX_NUMBER:g}; every value must be a finite number (seconds, metres, "
+            "quaternion components)"
         )
     return value
+
+
+def _rows(path: Path, source: str) -> list[tuple[int, list[str]]]:
+    """The non-blank, non-comment rows of a pose CSV with their line numbers (bounded)."""
+    raw = read_limited(path, PoseFileError, source, limit=MAX_DATA_BYTES, kind="CSV file")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError:
+        raise PoseFileError(f"{source}: not a text CSV file") from None
+    del raw
+    reader = csv.reader(io.StringIO(text, newline=""))
+    numbered: list[tuple[int, list[str]]] = []
+    try:
+        for row in reader:
+            if row and any(c.strip() for c in row) and not row[0].lstrip().startswith("#"):
+                if len(row) > MAX_COLUMNS:
+                    raise PoseFileError(
+                        f"{source}: line {reader.line_num} has {len(row):,} values; at most "
+                        f"{MAX_COLUMNS:,} are read (the header names {len(COLUMNS)})"
+                    )
+                numbered.append((reader.line_num, row))
+    except csv.Error as exc:
+        reason = str(exc)
+        if "field larger than field limit" in reason:
+            reason = f"a field is longer than {MAX_FIELD_CHARS:,} characters"
+        raise PoseFileError(
+            f"{source}: line {reader.line_num}: not a readable CSV row ({shorten(reason, 120)})"
+        ) from None
+    return numbered
 
 
 def read_pose_stream(path: str | Path, tolerance: float = QUAT_NORM_TOLERANCE) -> PoseStream:
@@ -91,21 +131,12 @@ def read_pose_stream(path: str | Path, tolerance: float = QUAT_NORM_TOLERANCE) -
     Raises :class:`PoseFileError` naming the file, line and column for: a missing file, missing
     or unknown columns, a row of the wrong length, a value that is not a finite number, a
     quaternion whose norm is zero or differs from 1 by more than ``tolerance`` (those within
-    it are normalised), or time going backwards.
+    it are normalised), or time going backwards. Bounded like every reader
+    (:mod:`retarget.io.limits`).
     """
     path = Path(path)
-    source = str(path)
-    try:
-        with path.open(newline="", encoding="utf-8") as handle:
-            numbered = [
-                (n, row)
-                for n, row in enumerate(csv.reader(handle), start=1)
-                if row and any(c.strip() for c in row) and not row[0].lstrip().startswith("#")
-            ]
-    except FileNotFoundError:
-        raise PoseFileError(f"{source}: file not found") from None
-    except (UnicodeDecodeError, IsADirectoryError):
-        raise PoseFileError(f"{source}: not a text CSV file") from None
+    source = label_of(path)
+    numbered = _rows(path, source)
     expected = ", ".join(COLUMNS)
     if not numbered:
         raise PoseFileError(f"{source}: empty file; expected a header row: {expected}")
@@ -113,9 +144,10 @@ def read_pose_stream(path: str | Path, tolerance: float = QUAT_NORM_TOLERANCE) -
     header = [h.strip() for h in header_row]
     unknown = [h for h in header if h not in COLUMNS]
     if unknown:
-        hints = "".join(close_matches(u, COLUMNS) for u in unknown[:1])
+        hints = "".join(close_matches(u, COLUMNS) for u in unknown[:1] if len(u) < 100)
         raise PoseFileError(
-            f"{source}: line {header_line}: unknown column(s) {', '.join(map(repr, unknown))}"
+            f"{source}: line {header_line}: unknown column(s) "
+            f"{shorten(', '.join(map(quote, unknown[:10])), 200)}"
             f"{hints}; the header must name exactly: {expected} (quaternion order x, y, z, w)"
         )
     missing = [c for c in COLUMNS if c not in header]
@@ -124,8 +156,8 @@ def read_pose_stream(path: str | Path, tolerance: float = QUAT_NORM_TOLERANCE) -
             f"{source}: line {header_line}: missing column(s) {', '.join(missing)}; the header "
             f"must name: {expected} (quaternion order x, y, z, w)"
         )
-    if len(set(header)) != len(header):
-        dupes = sorted({h for h in header if header.count(h) > 1})
+    dupes = duplicates(header)
+    if dupes:
         raise PoseFileError(f"{source}: line {header_line}: columns named twice: {dupes}")
     rows = numbered[1:]
     if not rows:
@@ -158,16 +190,24 @@ def read_pose_stream(path: str | Path, tolerance: float = QUAT_NORM_TOLERANCE) -
             f"{source}: line {rows[r][0]}: time goes backwards ({time[r - 1]:.6g} -> "
             f"{time[r]:.6g} s); times must be non-decreasing seconds"
         )
-    return PoseStream(time=time, position=position, quat_xyzw=quat, source=source)
+    return PoseStream(time=time, position=position, quat_xyzw=quat, source=str(path))
 
 
-def write_pose_stream(path: str | Path, stream: PoseStream, comment: str = HEADER_COMMENT) -> None:
+def write_pose_stream(
+    path: str | Path, stream: PoseStream, comment: str = HEADER_COMMENT, force: bool = False
+) -> None:
     """Write a wrist-pose CSV atomically (a ``#`` comment line stating units and the quaternion
-    order, the header :data:`COLUMNS`, then full-precision rows)."""
+    order, the header :data:`COLUMNS`, then full-precision rows); through a symbolic link or
+    into a non-regular file only with ``force``."""
     path = Path(path)
     if path.suffix.lower() != ".csv":
-        raise PoseFileError(f"{path}: wrist poses are written as .csv, got {path.suffix!r}")
-    with atomic_path(path) as tmp, tmp.open("w", newline="", encoding="utf-8") as handle:
+        raise PoseFileError(
+            f"{label_of(path)}: wrist poses are written as .csv, got {quote(path.suffix, 40)}"
+        )
+    with (
+        atomic_path(path, force=force) as tmp,
+        tmp.open("w", newline="", encoding="utf-8") as handle,
+    ):
         if comment:
             handle.write(comment.rstrip("\n") + "\n")
         writer = csv.writer(handle, lineterminator="\n")

@@ -19,13 +19,14 @@ On close, statistics (a JSON object) can be saved beside the recording as ``FILE
 from __future__ import annotations
 
 import csv
+import io
 import json
 import os
 import queue
 import threading
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -33,22 +34,29 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from retarget.errors import RecordingError
-from retarget.io.files import atomic_path
+from retarget.io.files import atomic_path, output_target
+from retarget.io.limits import MAX_DATA_BYTES, label_of, path_exists, read_limited
 from retarget.io.recording import (
     FORMATS,
     Recording,
+    check_header,
     format_csv,
+    journal_path,
     read_csv,
     read_recording,
     write_recording,
 )
 
 FloatArray = NDArray[np.float64]
-
-
-def journal_path(path: Path) -> Path:
-    """Where the rows of an ``.npz`` recording go while it is being recorded."""
-    return path.with_name(path.name + ".journal.csv")
+__all__ = [
+    "ChunkedRecorder",
+    "Recovered",
+    "RecoveryReport",
+    "journal_path",
+    "read_recording_tolerant",
+    "recover_recording",
+    "stats_path",
+]
 
 
 def stats_path(path: Path) -> Path:
@@ -84,6 +92,7 @@ class ChunkedRecorder:
         chunk_rows: int = 200,
         chunk_seconds: float = 0.5,
         clock: Callable[[], float] = time.monotonic,
+        force: bool = False,
     ) -> None:
         self.path = Path(path)
         suffix = self.path.suffix.lower()
@@ -100,8 +109,22 @@ class ChunkedRecorder:
         self.chunk_rows = chunk_rows
         self.chunk_seconds = chunk_seconds
         self._clock = clock
+        self.force = force
         self.csv_path.parent.mkdir(parents=True, exist_ok=True)
-        self._fd = os.open(self.csv_path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+        # a symbolic link or a device / FIFO is refused unless forced (a FIFO with no reader
+        # would block the open); the journal of an .npz is always a file of our own
+        target, in_place = output_target(self.csv_path, force=force and not self.is_npz)
+        if self.is_npz:
+            output_target(self.path, force=force)
+        flags = os.O_WRONLY | os.O_CREAT | (0 if in_place else os.O_TRUNC)
+        flags |= getattr(os, "O_NOFOLLOW", 0) if target == self.csv_path else 0
+        try:
+            self._fd = os.open(target, flags | getattr(os, "O_NONBLOCK", 0), 0o644)
+            os.set_blocking(self._fd, True)
+        except OSError as exc:
+            raise RecordingError(
+                f"{label_of(self.csv_path)}: cannot write the recording: {exc.strerror or exc}"
+            ) from None
         header = format_csv(np.zeros((0, len(self.joint_names))), self.joint_names, np.zeros(0))
         _write_all(self._fd, header.encode("utf-8"))
         os.fsync(self._fd)
@@ -168,7 +191,7 @@ class ChunkedRecorder:
         self._check()
         if self.is_npz:
             recording, _ = read_recording_tolerant(self.csv_path)
-            write_recording(self.path, recording)
+            write_recording(self.path, recording, force=self.force)
             self.csv_path.unlink()
         if stats is not None:
             with atomic_path(stats_path(self.path)) as tmp:
@@ -203,18 +226,27 @@ class RecoveryReport:
 
 
 def _read_csv_tolerant(path: Path, from_journal: bool) -> tuple[Recording, RecoveryReport]:
+    label = label_of(path)
+    raw = read_limited(path, RecordingError, label, limit=MAX_DATA_BYTES, kind="CSV file")
     try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise RecordingError(f"{path}: file not found") from None
+        text = raw.decode("utf-8")
     except UnicodeDecodeError:
-        raise RecordingError(f"{path}: not a text CSV file") from None
-    lines = [line for line in text.splitlines(keepends=True) if line.strip()]
+        raise RecordingError(f"{label}: not a text CSV file") from None
+    # only the first three non-blank lines decide whether this is a header-only recording
+    lines: list[str] = []
+    for line in io.StringIO(text, newline=""):
+        if line.strip():
+            lines.append(line)
+            if len(lines) > 2:
+                break
     if len(lines) <= 2 and not (lines and text.endswith("\n") and len(lines) == 2):
         # header only (stopped before its first chunk), or header + a cut-off first row
         partial = len(lines) == 2
-        names = next(csv.reader([lines[0]])) if lines else []
-        joints = tuple(n.strip() for n in names if n.strip() != "time")
+        try:
+            names = check_header(next(csv.reader([lines[0]])), label) if lines else []
+        except csv.Error as exc:
+            raise RecordingError(f"{label}: line 1: not a readable CSV row ({exc})") from None
+        joints = tuple(n for n in names if n not in ("time", "pose"))
         dropped = len(lines[1]) if partial else 0
         report = RecoveryReport(partial, dropped, from_journal, str(path))
         return Recording(np.zeros((0, len(joints))), joints, np.zeros(0), source=str(path)), report
@@ -231,12 +263,99 @@ def read_recording_tolerant(path: str | Path) -> tuple[Recording, RecoveryReport
     """
     path = Path(path)
     if path.suffix.lower() == ".npz":
-        if path.exists():
+        if path_exists(path):
             return read_recording(path), RecoveryReport(path=str(path))
         journal = journal_path(path)
-        if journal.exists():
+        if path_exists(journal):
             return _read_csv_tolerant(journal, from_journal=True)
-        raise RecordingError(f"{path}: file not found (and no journal {journal.name})")
+        raise RecordingError(
+            f"{label_of(path)}: file not found (and no journal {label_of(journal.name)})"
+        )
     if path.suffix.lower() == ".csv":
         return _read_csv_tolerant(path, from_journal=False)
     return read_recording(path), RecoveryReport(path=str(path))
+
+
+@dataclass(frozen=True)
+class Recovered:
+    """What :func:`recover_recording` did: the recording's ``path``, its ``frames``, the bytes
+    of a cut-off last line it dropped, whether the frames came from the journal and whether a
+    file was written (``changed``)."""
+
+    path: Path
+    frames: int
+    dropped_bytes: int = 0
+    from_journal: bool = False
+    changed: bool = False
+
+    def describe(self) -> str:
+        """One line for the user."""
+        label = label_of(self.path)
+        if not self.changed:
+            return f"{label}: complete ({self.frames} frames); nothing to recover"
+        cut = (
+            f"; dropped a cut-off last line ({self.dropped_bytes} bytes)"
+            if self.dropped_bytes
+            else ""
+        )
+        if self.from_journal:
+            journal = label_of(journal_path(self.path).name)
+            return (
+                f"recovered {label}: {self.frames} frames from its journal {journal}{cut}; "
+                "removed the journal"
+            )
+        return f"recovered {label}: {self.frames} frames{cut}"
+
+
+def recover_recording(path: str | Path, force: bool = False) -> Recovered:
+    """Finish a recording a crash left unfinished.
+
+    ``FILE.npz`` (or its journal ``FILE.npz.journal.csv``): the journal's frames are written to
+    ``FILE.npz`` (atomically, a cut-off last line dropped) and the journal removed; when both
+    exist, only with ``force`` (the journal replaces the archive). ``FILE.csv``: a cut-off last
+    line is removed. A complete recording is left as it is. Anything unreadable, or a journal
+    with no complete frame, is a :class:`RecordingError` and changes nothing.
+    """
+    path = Path(path)
+    if path.name.lower().endswith(".npz.journal.csv"):
+        path = path.with_name(path.name[: -len(".journal.csv")])
+    label = label_of(path)
+    suffix = path.suffix.lower()
+    if suffix == ".npz":
+        journal = journal_path(path)
+        if not path_exists(journal):
+            if not path_exists(path):
+                raise RecordingError(
+                    f"{label}: file not found (and no journal {label_of(journal.name)})"
+                )
+            return Recovered(path, len(read_recording(path)))
+        if path_exists(path) and not force:
+            newer = journal.stat().st_mtime_ns > path.stat().st_mtime_ns
+            raise RecordingError(
+                f"{label}: both the recording and its journal {label_of(journal.name)} exist "
+                f"(the journal is {'newer' if newer else 'older'}); pass --force (force=True) "
+                "to replace the recording with the journal's frames, or remove the journal"
+            )
+        recording, report = _read_csv_tolerant(journal, from_journal=True)
+        if len(recording) == 0:
+            raise RecordingError(
+                f"{label_of(journal)}: the journal holds no complete frame; nothing to recover"
+            )
+        write_recording(path, replace(recording, source=str(path)), force=force)
+        journal.unlink()
+        return Recovered(path, len(recording), report.dropped_bytes, True, True)
+    if suffix == ".csv":
+        recording, report = _read_csv_tolerant(path, from_journal=False)
+        if not report.truncated:
+            return Recovered(path, len(recording))
+        if len(recording) == 0:
+            raise RecordingError(f"{label}: no complete frame to keep; nothing to recover")
+        data = read_limited(path, RecordingError, label, limit=MAX_DATA_BYTES, kind="CSV file")
+        keep = data[: data.rfind(b"\n") + 1]
+        with atomic_path(path, force=force) as tmp:
+            tmp.write_bytes(keep)
+        return Recovered(path, len(recording), len(data) - len(keep), False, True)
+    raise RecordingError(
+        f"{label}: unknown recording format {suffix or '(no extension)'!r}; accepted: "
+        f"{', '.join(FORMATS)}"
+    )

@@ -24,8 +24,9 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from retarget.errors import CalibrationError, RecordingError
+from retarget.errors import CalibrationError, RecordingError, quote
 from retarget.io.files import atomic_path, read_json
+from retarget.io.limits import NUMBER_RANGE, label_of, number_in_range
 from retarget.io.recording import read_recording
 from retarget.model.subspace import AXES, delta_from_poses
 
@@ -58,12 +59,13 @@ class Calibration:
         """Raise :class:`CalibrationError` unless this calibration fits ``hand``."""
         if self.hand != hand.name:
             raise CalibrationError(
-                f"calibration is for hand {self.hand!r}, not {hand.name!r}; calibrate "
+                f"calibration is for hand {quote(self.hand, 60)}, not {hand.name!r}; calibrate "
                 f"{hand.name!r} with: retarget calibrate --hand {hand.name} --poses FILE --output FILE"
             )
         if tuple(self.joint_names) != hand.joint_names:
             raise CalibrationError(
-                f"calibration for {self.hand!r} lists other joints than the hand has now; "
+                f"calibration for {quote(self.hand, 60)} lists other joints than the hand has "
+                "now; "
                 "calibrate again"
             )
 
@@ -93,10 +95,11 @@ class Calibration:
 def _pose_name(label: str, source: str, row: int) -> str:
     if label in POSE_NAMES:
         return label
-    if label.isdigit() and 1 <= int(label) <= len(POSE_NAMES):
-        return POSE_NAMES[int(label) - 1]
+    aliases = {str(k + 1): name for k, name in enumerate(POSE_NAMES)}
+    if label in aliases:
+        return aliases[label]
     raise CalibrationError(
-        f"{source}: data row {row + 1}: unknown pose {label!r}; poses: "
+        f"{source}: data row {row + 1}: unknown pose {quote(label, 60)}; poses: "
         f"{', '.join(POSE_NAMES)} (or 1..5)"
     )
 
@@ -109,7 +112,7 @@ def read_calibration_poses(path: str | Path, hand: Hand) -> Mapping[str, FloatAr
         raise CalibrationError(str(exc)) from None
     if recording.labels is None:
         raise CalibrationError(
-            f"{path}: a poses file needs a 'pose' column naming each row's pose "
+            f"{label_of(path)}: a poses file needs a 'pose' column naming each row's pose "
             f"({', '.join(POSE_NAMES)})"
         )
     try:
@@ -118,11 +121,11 @@ def read_calibration_poses(path: str | Path, hand: Hand) -> Mapping[str, FloatAr
         raise CalibrationError(str(exc)) from None
     poses: dict[str, list[FloatArray]] = {}
     for row, label in enumerate(recording.labels):
-        poses.setdefault(_pose_name(label, str(path), row), []).append(q[row])
+        poses.setdefault(_pose_name(label, label_of(path), row), []).append(q[row])
     missing = [p for p in POSE_NAMES if p not in poses]
     if missing:
         raise CalibrationError(
-            f"{path}: poses missing: {', '.join(missing)}; the five-pose protocol needs "
+            f"{label_of(path)}: poses missing: {', '.join(missing)}; the five-pose protocol needs "
             f"{', '.join(POSE_NAMES)}"
         )
     return {name: np.array(rows) for name, rows in poses.items()}
@@ -136,7 +139,7 @@ def calibrate(hand: Hand, poses_path: str | Path) -> Calibration:
     if outside.any():
         joint = hand.joint_names[int(np.argmax(outside))]
         raise CalibrationError(
-            f"{poses_path}: the {ORIGIN_POSE} pose puts joint {joint!r} outside its limits "
+            f"{label_of(poses_path)}: the {ORIGIN_POSE} pose puts joint {joint!r} outside its limits "
             f"[{hand.lower[np.argmax(outside)]:.4g}, {hand.upper[np.argmax(outside)]:.4g}]"
         )
     rows = np.concatenate([poses[p] for p in POSE_NAMES])
@@ -150,42 +153,74 @@ def calibrate(hand: Hand, poses_path: str | Path) -> Calibration:
     )
 
 
-def save_calibration(calibration: Calibration, path: str | Path) -> None:
-    """Write a calibration JSON file atomically."""
-    with atomic_path(Path(path)) as tmp:
+def save_calibration(calibration: Calibration, path: str | Path, force: bool = False) -> None:
+    """Write a calibration JSON file atomically (through a symbolic link or into a non-regular
+    file only with ``force``)."""
+    with atomic_path(Path(path), force=force) as tmp:
         tmp.write_text(json.dumps(calibration.to_json(), indent=2) + "\n", encoding="utf-8")
 
 
+def _numbers(value: Any, field: str, source: str) -> tuple[float, ...]:
+    if not isinstance(value, list):
+        raise CalibrationError(
+            f"{source}: calibration field {field!r}: expected a list of numbers, got "
+            f"{quote(value, 60)}"
+        )
+    out = []
+    for k, item in enumerate(value):
+        number = number_in_range(item)
+        if number is None:
+            raise CalibrationError(
+                f"{source}: calibration field '{field}[{k}]': expected {NUMBER_RANGE}, got "
+                f"{quote(item, 60)}"
+            )
+        out.append(number)
+    return tuple(out)
+
+
 def load_calibration(path: str | Path) -> Calibration:
-    """Read a calibration JSON file written by :func:`save_calibration`."""
+    """Read a calibration JSON file written by :func:`save_calibration` (bounded: see
+    :func:`retarget.io.files.read_json`)."""
     path = Path(path)
+    source = label_of(path)
     data = read_json(path, CalibrationError, "calibration file")
     if not isinstance(data, dict) or data.get("format") != FORMAT:
         raise CalibrationError(
-            f'{path}: not a retarget calibration (expected "format": "{FORMAT}"); write one '
+            f'{source}: not a retarget calibration (expected "format": "{FORMAT}"); write one '
             "with: retarget calibrate --hand HAND --poses FILE --output FILE"
         )
-    try:
-        delta = data["delta"]
-        values = tuple(float(delta[a]) for a in AXES)
-        origin = tuple(float(v) for v in data["origin"])
-        names = tuple(str(n) for n in data["joint_names"])
-        hand = str(data["hand"])
-    except (KeyError, TypeError, ValueError) as exc:
-        raise CalibrationError(f"{path}: calibration field missing or malformed: {exc}") from None
-    if (
-        len(origin) != len(names)
-        or not all(np.isfinite(origin))
-        or not all(np.isfinite(values))
-        or any(v < 0 for v in values)
-    ):
+    for key in ("delta", "origin", "joint_names", "hand"):
+        if key not in data:
+            raise CalibrationError(f"{source}: calibration field missing: {key!r}")
+    delta = data["delta"]
+    if not isinstance(delta, dict) or any(a not in delta for a in AXES):
         raise CalibrationError(
-            f"{path}: origin or delta malformed (non-finite, negative or not one value per joint)"
+            f"{source}: calibration field 'delta': expected an object with {', '.join(AXES)}, "
+            f"got {quote(delta, 60)}"
         )
+    values = _numbers([delta[a] for a in AXES], "delta", source)
+    origin = _numbers(data["origin"], "origin", source)
+    names = data["joint_names"]
+    if not isinstance(names, list) or not all(isinstance(n, str) for n in names):
+        raise CalibrationError(
+            f"{source}: calibration field 'joint_names': expected a list of joint names, got "
+            f"{quote(names, 60)}"
+        )
+    hand = data["hand"]
+    if not isinstance(hand, str):
+        raise CalibrationError(
+            f"{source}: calibration field 'hand': expected a hand name, got {quote(hand, 60)}"
+        )
+    if len(origin) != len(names) or any(v < 0 for v in values):
+        raise CalibrationError(
+            f"{source}: origin or delta malformed (negative delta or not one origin value per "
+            "joint)"
+        )
+    poses_file = data.get("poses_file", "")
     return Calibration(
         hand=hand,
-        joint_names=names,
+        joint_names=tuple(names),
         origin=origin,
         delta=(values[0], values[1], values[2]),
-        poses_file=str(data.get("poses_file", "")),
+        poses_file=poses_file if isinstance(poses_file, str) else "",
     )
