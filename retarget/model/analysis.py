@@ -44,6 +44,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from retarget.errors import DescriptorError
+from retarget.model.resources import NativeOutput
 from retarget.model.subspace import parse_tag
 from retarget.model.twin import mujoco_xml
 from retarget.model.urdf_tree import UrdfSource
@@ -211,10 +212,15 @@ def _geometry_model(source: UrdfSource, label: str) -> mujoco.MjModel:
     robot = ET.fromstring(mujoco_xml(source.xml, source.package_dirs, mimic=False))
     for compiler in robot.iter("compiler"):
         compiler.set("discardvisual", "false")
+    capture = NativeOutput(note=f"hand {label!r}: MuJoCo")  # its warnings: one note line
     try:
-        return mujoco.MjModel.from_xml_string(ET.tostring(robot, encoding="unicode"))
+        with capture:
+            return mujoco.MjModel.from_xml_string(ET.tostring(robot, encoding="unicode"))
     except ValueError as exc:
         reason = " ".join(str(exc).split())  # MuJoCo's message spans lines
+        detail = capture.summary()
+        if detail and detail not in reason:
+            reason = f"{reason}; {detail}"
         raise DescriptorError(
             f"hand {label!r}: field 'urdf': MuJoCo cannot compile the model: {reason} "
             "(meshes must be readable STL or OBJ files)"

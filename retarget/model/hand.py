@@ -31,6 +31,7 @@ from retarget.errors import (
 from retarget.model.calibration import Calibration, read_calibration_poses
 from retarget.model.descriptor import HandDescriptor
 from retarget.model.kinematics import Kinematics
+from retarget.model.resources import NativeOutput
 from retarget.model.subspace import (
     AXES,
     Subspace,
@@ -58,6 +59,32 @@ class JointInfo:
     kind: str
 
 
+def _build_model(source: UrdfSource, hand: str) -> pinocchio.Model:
+    """Pinocchio's model of a processed URDF text. What urdfdom prints on standard error
+    while it parses is captured (:class:`~retarget.model.resources.NativeOutput`) and, when
+    the build fails, folded into the one error line."""
+    capture = NativeOutput(note=f"hand {hand!r}: urdfdom")
+    try:
+        with capture:
+            return pinocchio.buildModelFromXML(source.xml)
+    except (RuntimeError, ValueError) as exc:
+        reason = " ".join(str(exc).split())
+        detail = capture.summary()
+        if detail and detail not in reason:
+            reason = f"{reason.rstrip('.')}: {detail}"
+        raise DescriptorError(
+            f"hand {hand!r}: field 'urdf': Pinocchio cannot load {source.path}: {reason}"
+        ) from None
+
+
+def _link_of(model: pinocchio.Model, frame: str) -> str:
+    """The link (body frame) among the frames named ``frame``, else the name itself."""
+    for f in model.frames:
+        if f.name == frame and f.type == pinocchio.FrameType.BODY:
+            return str(f.name)
+    return frame
+
+
 class Hand:
     """A registered hand: its descriptor, Pinocchio model, limits, frames and subspace.
 
@@ -78,13 +105,7 @@ class Hand:
         self.descriptor = descriptor
         self.source = source if source is not None else process_urdf(descriptor)
         if model is None:
-            try:
-                model = pinocchio.buildModelFromXML(self.source.xml)
-            except (RuntimeError, ValueError) as exc:
-                raise DescriptorError(
-                    f"hand {descriptor.name!r}: field 'urdf': Pinocchio cannot load "
-                    f"{self.source.path}: {exc}"
-                ) from exc
+            model = _build_model(self.source, descriptor.name)
         self.model: pinocchio.Model = model
         self._per_thread = threading.local()
         names = list(model.names)[1:]
@@ -150,12 +171,24 @@ class Hand:
         self.fingertip_frames: Mapping[str, str] = MappingProxyType(
             {key: spec.name for key, spec in descriptor.fingertips.items()}
         )
+        keys = {spec.name: f"frames.fingertips.{k}" for k, spec in descriptor.fingertips.items()}
+        if descriptor.palm is not None:
+            keys[descriptor.palm.name] = "frames.palm"
         for frame in self.frame_names:
             if not model.existFrame(frame):
                 frames = [f.name for f in model.frames]
                 raise DescriptorError(
                     f"hand {self.name!r}: field 'frames': frame {frame!r} is not in the URDF"
                     f"{close_matches(frame, frames)}; frames: {choice_list(frames)}"
+                )
+            if sum(f.name == frame for f in model.frames) > 1:
+                key = keys.get(frame, "frames")
+                raise DescriptorError(
+                    f"hand {self.name!r}: field {key!r}: frame {frame!r} is the name of both a "
+                    "joint and a link of the URDF, so Pinocchio cannot tell which is meant "
+                    "(several frames match); add the frame under a new name instead: "
+                    f'{key.rsplit(".", 1)[-1]} = {{ name = "{frame}_frame", parent = '
+                    f'"{_link_of(model, frame)}" }}, or rename the joint in the URDF'
                 )
 
     # ----------------------------------------------------------------- validation

@@ -53,12 +53,23 @@ What the URDF holds
       couplings are composed so that every follower names an independent leader.
 
 What is refused (:class:`~retarget.errors.DescriptorError`, naming the element)
-    ball joints and free joints below the root (URDF joints have one DOF), unlimited slide
+    files larger than ``MAX_MODEL_BYTES`` (16 MiB), more than ``MAX_LINKS`` bodies or sites or
+    ``MAX_JOINTS`` joints (1,000 each), bodies nested deeper than ``MAX_TREE_DEPTH`` (64), all
+    checked before MuJoCo compiles the model (:mod:`retarget.model.resources`); asset files
+    (meshes, height fields, skins, textures) outside the MJCF's folder and its ROS package
+    (the nearest folder above it with a ``package.xml``), checked before MuJoCo reads them;
+    compiled numbers that are not finite (MuJoCo reads ``nan`` and ``inf``) or beyond
+    ``MAX_GEOMETRY`` (lengths, angles, axes, ranges, couplings: 1e4) or ``MAX_PHYSICAL``
+    (masses, inertias, forces: 1e9); ball joints and free joints below the root (URDF joints have one DOF), unlimited slide
     joints, non-linear ``polycoef`` (c2, c3 or c4 non-zero), joint equalities without
     ``joint2``, active connect / weld / distance / flex equalities (closed loops), tendon
     equalities URDF cannot express (spatial tendons, more than two joints, a coupling of a joint
     with itself), a joint with two leaders, cyclic couplings, and names that would clash in the
     URDF (MuJoCo keeps sites and bodies in separate name spaces, URDF links share one).
+
+What MuJoCo prints while it parses and compiles (warnings such as "XML contains a 'NaN'") is
+captured (:class:`~retarget.model.resources.NativeOutput`) and folded into the error line, or
+shown as one ``note:`` line when the model is good.
 
 Unnamed elements get names: a body ``body<id>`` (its MuJoCo body id), a joint
 ``<body>__joint<k>`` and a site ``<body>__site<k>`` (the k-th of its body, from 0).
@@ -73,6 +84,7 @@ listed above. Meshes given inline (vertices in the XML, no file) are dropped too
 from __future__ import annotations
 
 import math
+import os
 import xml.etree.ElementTree as ET
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -83,6 +95,17 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from retarget.errors import DescriptorError
+from retarget.model.resources import (
+    MAX_GEOMETRY,
+    MAX_JOINTS,
+    MAX_LINKS,
+    MAX_MODEL_BYTES,
+    MAX_PHYSICAL,
+    MAX_TREE_DEPTH,
+    NativeOutput,
+    inside,
+    own_package,
+)
 
 FloatArray = NDArray[np.float64]
 
@@ -231,12 +254,65 @@ class _Urdf:
         return element
 
 
+def _check_spec(spec: mujoco.MjSpec, path: Path, where: str) -> None:
+    """The parsed model within the counts and depth limits, and its asset files inside the
+    MJCF's folder or its ROS package, before MuJoCo compiles it (and reads the assets)."""
+    for what, count, limit in (
+        ("bodies", len(spec.bodies) - 1, MAX_LINKS),
+        ("sites", len(spec.sites), MAX_LINKS),
+        ("joints", len(spec.joints), MAX_JOINTS),
+    ):
+        if count > limit:
+            raise DescriptorError(f"{where}: {count} {what}; at most {limit} are accepted")
+    stack = [(spec.worldbody, 0)]
+    while stack:
+        body, depth = stack.pop()
+        if depth > MAX_TREE_DEPTH:
+            raise DescriptorError(
+                f"{where}: bodies nested deeper than {MAX_TREE_DEPTH}, the limit for a model "
+                f"(body {str(body.name) or '(unnamed)'!r})"
+            )
+        stack.extend((child, depth + 1) for child in body.bodies)
+    base = Path(spec.modelfiledir) if spec.modelfiledir else path.parent
+    roots = [path.parent, *filter(None, [own_package(path)])]
+
+    def located(file: str, folder: str) -> Path:
+        name = Path(Path(file).name if spec.strippath else file)
+        if name.is_absolute():
+            return name
+        directory = Path(folder)
+        return (directory if directory.is_absolute() else base / directory) / name
+
+    files = [(f"mesh {m.name!r}", located(m.file, spec.meshdir)) for m in spec.meshes if m.file]
+    files += [(f"hfield {h.name!r}", located(h.file, spec.meshdir)) for h in spec.hfields if h.file]
+    files += [(f"skin {k.name!r}", located(k.file, spec.meshdir)) for k in spec.skins if k.file]
+    for texture in spec.textures:
+        for file in [texture.file, *texture.cubefiles]:
+            if file:
+                files.append((f"texture {texture.name!r}", located(file, spec.texturedir)))
+    for what, file in files:
+        if "\0" in str(file) or not any(inside(file, root) for root in roots):
+            raise DescriptorError(
+                f"{where}: {what}: file {os.path.abspath(file)[:200]!r} is refused: it lies outside the "
+                f"MJCF's folder; accepted: asset files below {path.parent} or its ROS package "
+                "(the folder with the package.xml)"
+            )
+
+
 def _compile(path: Path, label: str) -> tuple[mujoco.MjSpec, mujoco.MjModel]:
     """Parse and compile an MJCF file, keeping every body (no static fusing) and every geom;
     inertias that violate the triangle inequality are balanced (``balanceinertia``)."""
     where = f"{label}: MJCF {path}"
-    if not path.is_file():
+    try:
+        size = path.stat().st_size if path.is_file() else -1
+    except (OSError, ValueError):
+        size = -1
+    if size < 0:
         raise DescriptorError(f"{where}: file not found")
+    if size > MAX_MODEL_BYTES:
+        raise DescriptorError(
+            f"{where}: larger than {MAX_MODEL_BYTES} bytes, the limit for a model file"
+        )
     if not is_mjcf(path):
         try:
             tag = ET.parse(path).getroot().tag
@@ -245,15 +321,68 @@ def _compile(path: Path, label: str) -> tuple[mujoco.MjSpec, mujoco.MjModel]:
         raise DescriptorError(
             f"{where}: not an MJCF file: its root element is <{tag}>, expected <mujoco>"
         )
+    capture = NativeOutput(note=f"{where}: MuJoCo")
     try:
-        spec = mujoco.MjSpec.from_file(str(path))
-        spec.compiler.fusestatic = False
-        spec.compiler.discardvisual = False
-        spec.compiler.balanceinertia = True  # as the twin compiles URDFs; only fixes bad ones
-        model = spec.compile()
+        with capture:
+            spec = mujoco.MjSpec.from_file(str(path))
+            _check_spec(spec, path, where)
+            spec.compiler.fusestatic = False
+            spec.compiler.discardvisual = False
+            spec.compiler.balanceinertia = True  # as the twin compiles URDFs; only fixes bad ones
+            model = spec.compile()
+            _check_numbers(model, where)  # a refusal here drops MuJoCo's NaN warning
     except ValueError as exc:
-        raise DescriptorError(f"{where}: MuJoCo cannot compile it: {exc}") from None
+        reason = " ".join(str(exc).split())  # MuJoCo's message spans lines
+        detail = capture.summary()
+        if detail and detail not in reason:
+            reason = f"{reason}; {detail}"
+        raise DescriptorError(f"{where}: MuJoCo cannot compile it: {reason}") from None
     return spec, model
+
+
+#: compiled arrays the conversion reads -> the bound on |x| (module docstring)
+_BOUNDED = {
+    "body_pos": MAX_GEOMETRY,
+    "body_quat": MAX_GEOMETRY,
+    "body_ipos": MAX_GEOMETRY,
+    "body_iquat": MAX_GEOMETRY,
+    "body_mass": MAX_PHYSICAL,
+    "body_inertia": MAX_PHYSICAL,
+    "jnt_pos": MAX_GEOMETRY,
+    "jnt_axis": MAX_GEOMETRY,
+    "jnt_range": MAX_GEOMETRY,
+    "jnt_actfrcrange": MAX_PHYSICAL,
+    "qpos0": MAX_GEOMETRY,
+    "geom_pos": MAX_GEOMETRY,
+    "geom_quat": MAX_GEOMETRY,
+    "geom_size": MAX_GEOMETRY,
+    "geom_rgba": MAX_GEOMETRY,
+    "mesh_pos": MAX_GEOMETRY,
+    "mesh_quat": MAX_GEOMETRY,
+    "mesh_scale": MAX_GEOMETRY,
+    "mat_rgba": MAX_GEOMETRY,
+    "site_pos": MAX_GEOMETRY,
+    "site_quat": MAX_GEOMETRY,
+    "eq_data": MAX_GEOMETRY,
+    "tendon_length0": MAX_GEOMETRY,
+    "wrap_prm": MAX_GEOMETRY,
+}
+
+
+def _check_numbers(model: mujoco.MjModel, where: str) -> None:
+    """Every compiled number the conversion writes, finite and within its bound."""
+    for attribute, bound in _BOUNDED.items():
+        values = np.asarray(getattr(model, attribute), dtype=float)
+        if attribute == "eq_data":
+            values = values[:, :5] if values.size else values  # polycoef; the rest is unused
+        bad = ~np.isfinite(values) | (np.abs(values) > bound)
+        if np.any(bad):
+            value = values[bad][0]
+            raise DescriptorError(
+                f"{where}: MuJoCo's {attribute} holds {value:g}; accepted: finite numbers within "
+                f"+-{bound:g} (lengths [m], angles [rad], axes, ranges, couplings: "
+                f"{MAX_GEOMETRY:g}; masses, inertias, forces: {MAX_PHYSICAL:g})"
+            )
 
 
 def _body_name(model: mujoco.MjModel, body: int) -> str:

@@ -62,6 +62,20 @@ MESH_RULE = (
 )
 
 
+#: the limits of a model file, URDF or MJCF, checked before Pinocchio or MuJoCo reads it (see
+#: :mod:`retarget.model.urdf_tree`): file size [bytes]; links and joints (the largest
+#: example-robot-data robot has 130 links; MuJoCo and Pinocchio take seconds from a few
+#: thousand); links on a path from the root (MuJoCo's compile time grows with its square);
+#: |x| of lengths [m], angles [rad], axes, joint limits, mimic factors; |x| of masses [kg],
+#: inertias [kg m^2], efforts, velocities, damping, friction
+MAX_MODEL_BYTES = 16 * 1024 * 1024
+MAX_LINKS = 1000
+MAX_JOINTS = 1000
+MAX_TREE_DEPTH = 64
+MAX_GEOMETRY = 1e4
+MAX_PHYSICAL = 1e9
+
+
 def robots_dir() -> Path:
     """The packaged descriptor folder (read-only for users: ``retarget add`` never writes here)."""
     return package_dir("retarget.robots", _REPO_ROOT / "robots")

@@ -11,7 +11,11 @@ source's ``package_dirs``, so no ``ROS_PACKAGE_PATH`` is needed); ``.dae`` meshe
 MuJoCo cannot decode) are dropped, visuals discarded; fixed links are kept as bodies
 (``fusestatic="false"``), so every descriptor frame is a body; and inertias are balanced
 (``balanceinertia="true"``; the Allegro URDF needs it). Mimic joints become MuJoCo equality
-constraints. Twins are built once per process and text.
+constraints. Visual and collision elements get names unique in the model (a URDF may repeat
+one, as the SAKE gripper does, or leave them out), so MuJoCo has no duplicate geom names to
+warn about; what MuJoCo still prints while it compiles is captured
+(:class:`~retarget.model.resources.NativeOutput`): folded into the error line when the compile
+fails, else shown as one ``note:`` line. Twins are built once per process and text.
 """
 
 from __future__ import annotations
@@ -29,11 +33,18 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from retarget.errors import DescriptorError, InputError, choice_list, close_matches
-from retarget.model.resources import resolve_package_uri
+from retarget.model.resources import NativeOutput, resolve_package_uri
 
 # ``resolve_package_uri`` lives in :mod:`retarget.model.resources` (next to ``package_dirs``,
 # which computes the folders it searches); it stays importable from here.
-__all__ = ["MujocoTwin", "mujoco_model", "mujoco_twin", "mujoco_xml", "resolve_package_uri"]
+__all__ = [
+    "MujocoTwin",
+    "compile_quietly",
+    "mujoco_model",
+    "mujoco_twin",
+    "mujoco_xml",
+    "resolve_package_uri",
+]
 
 if TYPE_CHECKING:
     from retarget.model.hand import Hand
@@ -70,11 +81,52 @@ def mujoco_xml(urdf_xml: str, package_dirs: Sequence[Path], mimic: bool = True) 
                     link.remove(element)
                 else:
                     mesh.set("filename", path)
+    _unique_geom_names(robot)
     for old in robot.findall("mujoco"):
         robot.remove(old)
     extension = ET.SubElement(robot, "mujoco")
     ET.SubElement(extension, "compiler", _COMPILER)
     return ET.tostring(robot, encoding="unicode")
+
+
+def _unique_geom_names(robot: ET.Element) -> None:
+    """Name every visual and collision element uniquely: a repeated or missing name becomes
+    ``<link>__<tag><k>`` (k counts that link's elements of the tag, from 0), made unique."""
+    elements = [
+        (link.get("name", ""), tag, k, element)
+        for link in robot.findall("link")
+        for tag in ("visual", "collision")
+        for k, element in enumerate(link.findall(tag))
+    ]
+    taken = {e.get("name") for *_, e in elements if e.get("name")}
+    seen: set[str] = set()
+    for link, tag, k, element in elements:
+        name = element.get("name")
+        if name and name not in seen:
+            seen.add(name)
+            continue
+        new, extra = f"{link}__{tag}{k}", 0
+        while new in taken or new in seen:
+            extra += 1
+            new = f"{link}__{tag}{k}_{extra}"
+        element.set("name", new)
+        seen.add(new)
+
+
+def compile_quietly(text: str, label: str) -> mujoco.MjModel:
+    """``mujoco.MjModel.from_xml_string(text)`` with MuJoCo's console output captured: a failed
+    compile is one :class:`~retarget.errors.DescriptorError` naming ``label`` (with what MuJoCo
+    printed, shortened); the warnings of a good one become one ``note:`` line."""
+    capture = NativeOutput(note=f"{label}: MuJoCo")
+    try:
+        with capture:
+            return mujoco.MjModel.from_xml_string(text)
+    except ValueError as exc:
+        reason = " ".join(str(exc).split())  # MuJoCo's message spans lines
+        detail = capture.summary()
+        if detail and detail not in reason:
+            reason = f"{reason}; {detail}"
+        raise DescriptorError(f"{label}: MuJoCo cannot compile the URDF: {reason}") from None
 
 
 def mujoco_model(
@@ -88,10 +140,7 @@ def mujoco_model(
     text = mujoco_xml(urdf_xml, package_dirs, mimic)
     key = hashlib.sha1(text.encode()).hexdigest()
     if key not in _CACHE:
-        try:
-            _CACHE[key] = mujoco.MjModel.from_xml_string(text)
-        except ValueError as exc:
-            raise DescriptorError(f"{label}: MuJoCo cannot compile the URDF: {exc}") from exc
+        _CACHE[key] = compile_quietly(text, label)
     return _CACHE[key]
 
 

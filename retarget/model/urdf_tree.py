@@ -38,6 +38,12 @@ from retarget.model.descriptor import FrameSpec, HandDescriptor
 from retarget.model.mirror import mirror_urdf
 from retarget.model.resources import (
     EXAMPLE_ROBOT_DATA_SCHEME,
+    MAX_GEOMETRY,
+    MAX_JOINTS,
+    MAX_LINKS,
+    MAX_MODEL_BYTES,
+    MAX_PHYSICAL,
+    MAX_TREE_DEPTH,
     MESH_RULE,
     PACKAGE_SCHEME,
     RETARGET_SCHEME,
@@ -54,24 +60,10 @@ from retarget.model.resources import (
 
 MOVING_TYPES = ("revolute", "continuous", "prismatic")
 
-#: the largest model file read (bytes); URDF and MJCF alike
-MAX_MODEL_BYTES = 16 * 1024 * 1024
 #: the deepest XML nesting of a URDF (a URDF needs 5: robot, link, visual, geometry, mesh)
 MAX_XML_DEPTH = 64
 #: the most XML elements in a URDF
 MAX_XML_ELEMENTS = 200_000
-#: the most links and the most joints in a model file (the largest example-robot-data robot
-#: has 130 links); MuJoCo and Pinocchio take seconds from a few thousand
-MAX_LINKS = 1000
-MAX_JOINTS = 1000
-#: the most links on a path from the root to a leaf (MuJoCo's compile time grows with its
-#: square; a hand on an arm needs about 20)
-MAX_TREE_DEPTH = 64
-#: the bound on |x| of lengths [m], angles [rad], axes, joint limits, mimic factors
-MAX_GEOMETRY = 1e4
-#: the bound on |x| of masses [kg], inertias [kg m^2], efforts, velocities, damping, friction
-MAX_PHYSICAL = 1e9
-
 #: a plain decimal number as urdfdom and MuJoCo both read it
 _NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
 _G, _P = MAX_GEOMETRY, MAX_PHYSICAL
