@@ -253,6 +253,7 @@ def run_benchmarks(
     rows += speed.subspace_batch(("sdh8", "allegro"), s.batch_frames, s.batch_repeats)
     say("speed: fingertip, arm")
     rows += speed.fingertip_per_frame(("sdh8", "allegro"), s.fingertip_frames)
+    rows += speed.geometric_rows(("sdh8", "allegro"), s.fingertip_frames)
     rows.append(speed.arm_step("sdh8", s.arm_steps))
     say("speed: viewer")
     rows += speed.viewer_update_rows(s.viewer_frames)

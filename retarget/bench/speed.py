@@ -4,12 +4,15 @@ yet, a failing child process) gives a row whose ``status`` says why."""
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import inspect
 import os
 import shutil
 import sys
-from collections.abc import Callable
+import tempfile
+import time
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -24,6 +27,7 @@ from retarget.bench.timing import best_seconds, run_child, thread_limit, time_ca
 from retarget.io.bundled import demo_wrist_poses_path
 from retarget.io.poses import read_pose_stream
 from retarget.mappings.factory import mapping
+from retarget.mappings.options import GeometricOptions
 from retarget.model.registry import load_hand
 from retarget.viewer.pair_viewer import time_updates
 from retarget.viewer.server import MeshcatServer
@@ -123,6 +127,57 @@ def subspace_batch(slaves: tuple[str, ...], frames: int, repeats: int) -> list[S
                 )
             )
     return rows
+
+
+# --------------------------------------------------------------------------- geometric
+def geometric_rows(slaves: tuple[str, ...], calls: int) -> list[SpeedRow]:
+    """The geometric method human -> slave: the pose table solved (cold: an empty cache
+    folder of its own) and loaded from the cache, one frame ``m(q)`` (the master's FK
+    included) and a batch of the demo frames, one BLAS thread."""
+    frames = [np.array(q) for q in demo_q()]
+    batch = demo_q()
+    rows: list[SpeedRow] = []
+    for slave in slaves:
+        name = f"geometric human->{slave}"
+        try:
+            with tempfile.TemporaryDirectory() as cache, _cache_home(cache), thread_limit(1):
+                start = time.perf_counter()
+                mapping("human", slave, method="geometric")
+                build = time.perf_counter() - start
+                start = time.perf_counter()
+                m = mapping("human", slave, method="geometric")
+                load = time.perf_counter() - start
+                stats, medians = time_rounds(m, frames, calls, ROUNDS, warmup=min(calls, 500))
+                seconds = best_seconds(functools.partial(m, batch), 3)
+        except Exception as exc:  # a pair the method cannot map is a row saying so
+            rows.append(_failed(name, "geometric", exc, "failed"))
+            continue
+        rows += [
+            SpeedRow(name=f"{name}, pose table solved (one core)", group="geometric",
+                     value=build, unit="s", extra={"grid": GeometricOptions().grid}),
+            SpeedRow(name=f"{name}, pose table loaded from the cache", group="geometric",
+                     value=load, unit="s"),
+            SpeedRow(name=f"{name}, one frame, m(q) (master FK included)", group="geometric",
+                     median_us=stats.median_us, p99_us=stats.p99_us,
+                     extra={"calls_per_round": stats.calls, "round_medians_us": medians}),
+            SpeedRow(name=f"{name}, batch of the demo's {len(batch)} frames", group="geometric",
+                     value=len(batch) / seconds / 1e3, unit="k frames/s"),
+        ]  # fmt: skip
+    return rows
+
+
+@contextlib.contextmanager
+def _cache_home(folder: str) -> Iterator[None]:
+    """``XDG_CACHE_HOME`` pointed at ``folder`` for the block (a cold pose-table cache)."""
+    previous = os.environ.get("XDG_CACHE_HOME")
+    os.environ["XDG_CACHE_HOME"] = folder
+    try:
+        yield
+    finally:
+        if previous is None:
+            os.environ.pop("XDG_CACHE_HOME", None)
+        else:
+            os.environ["XDG_CACHE_HOME"] = previous
 
 
 # --------------------------------------------------------------------------- fingertip
