@@ -20,22 +20,23 @@ both hands and names the file, the field and the valid choices in every error.
 
 from __future__ import annotations
 
-import math
 import re
-import sys
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from retarget.errors import MappingError, choice_list, close_matches
+from retarget.errors import MappingError, choice_list, close_matches, quote, shorten
+from retarget.io.limits import (
+    MAX_TEXT_BYTES,
+    NUMBER_RANGE,
+    label_of,
+    number_in_range,
+    parse_toml_text,
+    read_limited,
+)
 from retarget.model.registry import registry_folders
 from retarget.model.resources import joint_maps_dir, robots_dir
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
 
 if TYPE_CHECKING:
     from retarget.model.hand import Hand
@@ -128,8 +129,13 @@ def find_table(master: str, slave: str, folders: Sequence[Path]) -> Path:
 
 
 def _fail(path: Path | str, field: str, message: str) -> MappingError:
-    where = f"field {field!r}: " if field else ""
-    return MappingError(f"joint table {path}: {where}{message}")
+    where = f"field {shorten(field, 120)!r}: " if field else ""
+    return MappingError(f"joint table {label_of(path)}: {where}{message}")
+
+
+def _hint(word: str, choices: Sequence[str]) -> str:
+    """A did-you-mean clause for a short ``word`` (none for an absurdly long one)."""
+    return close_matches(word, choices) if len(word) < 100 else ""
 
 
 _KEY_LINE = re.compile(r"""^\s*(?:"([^"]+)"|'([^']+)'|([A-Za-z0-9_.-]+))\s*=""")
@@ -156,9 +162,10 @@ def _duplicate_joint(text: str) -> tuple[str, int, int] | None:
 
 
 def _number(path: Path | str, field: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise _fail(path, field, f"expected a finite number, got {value!r}")
-    return float(value)
+    number = number_in_range(value)
+    if number is None:
+        raise _fail(path, field, f"expected {NUMBER_RANGE}, got {quote(value)}")
+    return number
 
 
 def parse_table(data: Mapping[str, Any], source: Path | str = "<table>") -> JointTable:
@@ -169,13 +176,15 @@ def parse_table(data: Mapping[str, Any], source: Path | str = "<table>") -> Join
             raise _fail(
                 source,
                 key,
-                f"unknown field{close_matches(key, TOP_KEYS)}; valid fields: {', '.join(TOP_KEYS)}",
+                f"unknown field{_hint(key, TOP_KEYS)}; valid fields: {', '.join(TOP_KEYS)}",
             )
     names = {}
     for key in ("master", "slave"):
         value = data.get(key)
         if not isinstance(value, str) or not value:
-            raise _fail(source, key, f"expected the {key} hand's name (a string), got {value!r}")
+            raise _fail(
+                source, key, f"expected the {key} hand's name (a string), got {quote(value)}"
+            )
         names[key] = value
     joints = data.get("joints")
     if not isinstance(joints, Mapping) or not joints:
@@ -195,24 +204,23 @@ def parse_table(data: Mapping[str, Any], source: Path | str = "<table>") -> Join
                 source,
                 field,
                 f"expected a master joint name or a table {{ from, sign, scale, offset }}, got "
-                f"{value!r}",
+                f"{quote(value)}",
             )
         for key in value:
             if key not in ENTRY_KEYS:
                 raise _fail(
                     source,
                     f"{field}.{key}",
-                    f"unknown field{close_matches(key, ENTRY_KEYS)}; valid fields: "
-                    f"{', '.join(ENTRY_KEYS)}",
+                    f"unknown field{_hint(key, ENTRY_KEYS)}; valid fields: {', '.join(ENTRY_KEYS)}",
                 )
         master_joint = value.get("from")
         if not isinstance(master_joint, str) or not master_joint:
             raise _fail(
-                source, f"{field}.from", f"expected a master joint name, got {master_joint!r}"
+                source, f"{field}.from", f"expected a master joint name, got {quote(master_joint)}"
             )
         sign = _number(source, f"{field}.sign", value.get("sign", 1))
         if sign not in (1.0, -1.0):
-            raise _fail(source, f"{field}.sign", f"must be 1 or -1, got {value.get('sign')!r}")
+            raise _fail(source, f"{field}.sign", f"must be 1 or -1, got {quote(value.get('sign'))}")
         scale = _number(source, f"{field}.scale", value.get("scale", 1.0))
         if scale <= 0:
             raise _fail(
@@ -222,7 +230,7 @@ def parse_table(data: Mapping[str, Any], source: Path | str = "<table>") -> Join
         entries.append(JointEntry(slave_joint, master_joint, sign, scale, offset))
     description = data.get("description", "")
     if not isinstance(description, str):
-        raise _fail(source, "description", f"expected a string, got {description!r}")
+        raise _fail(source, "description", f"expected a string, got {quote(description)}")
     return JointTable(
         master=names["master"],
         slave=names["slave"],
@@ -240,7 +248,8 @@ def check_table(table: JointTable, master: Hand, slave: Hand) -> None:
             raise _fail(
                 where,
                 key,
-                f"the table is for {table.master!r} -> {table.slave!r}, but the mapping is "
+                f"the table is for {quote(table.master, 60)} -> {quote(table.slave, 60)}, but "
+                "the mapping is "
                 f"{master.name!r} -> {slave.name!r}",
             )
     slave_mimic = {m.name: m.leader for m in slave.source.mimic}
@@ -251,54 +260,52 @@ def check_table(table: JointTable, master: Hand, slave: Hand) -> None:
             raise _fail(
                 where,
                 field,
-                f"{entry.slave!r} is a mimic joint of hand {slave.name!r} (it follows "
+                f"{quote(entry.slave, 80)} is a mimic joint of hand {slave.name!r} (it follows "
                 f"{slave_mimic[entry.slave]!r}); map its leader instead",
             )
         if entry.slave not in slave.joint_names:
             raise _fail(
                 where,
                 field,
-                f"unknown slave joint {entry.slave!r} of hand {slave.name!r}"
-                f"{close_matches(entry.slave, slave.joint_names)}; slave joints: "
+                f"unknown slave joint {quote(entry.slave, 80)} of hand {slave.name!r}"
+                f"{_hint(entry.slave, slave.joint_names)}; slave joints: "
                 f"{choice_list(slave.joint_names)}",
             )
         if entry.master in master_mimic:
             raise _fail(
                 where,
                 f"{field}.from",
-                f"{entry.master!r} is a mimic joint of hand {master.name!r} (it follows "
+                f"{quote(entry.master, 80)} is a mimic joint of hand {master.name!r} (it follows "
                 f"{master_mimic[entry.master]!r}); use its leader",
             )
         if entry.master not in master.joint_names:
             raise _fail(
                 where,
                 f"{field}.from",
-                f"unknown master joint {entry.master!r} of hand {master.name!r}"
-                f"{close_matches(entry.master, master.joint_names)}; master joints: "
+                f"unknown master joint {quote(entry.master, 80)} of hand {master.name!r}"
+                f"{_hint(entry.master, master.joint_names)}; master joints: "
                 f"{choice_list(master.joint_names)}",
             )
 
 
 def load_table(path: str | Path) -> JointTable:
-    """Read and structurally validate a table file (names are checked by :func:`check_table`)."""
+    """Read and structurally validate a table file (names are checked by :func:`check_table`);
+    bounded: at most 4 MiB, 32 levels deep, every number finite within +-1e12."""
     path = Path(path)
+    label = f"joint table {label_of(path)}"
+    raw = read_limited(path, MappingError, label, limit=MAX_TEXT_BYTES, kind="joint table (TOML)")
     try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise MappingError(f"joint table {path}: file not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise MappingError(f"joint table {path}: cannot be read: {exc}") from None
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise MappingError(f"{label}: cannot be read: {exc.reason}") from None
     duplicate = _duplicate_joint(text)
     if duplicate is not None:
         joint, first, second = duplicate
         raise _fail(
             path,
             f"joints.{joint}",
-            f"slave joint {joint!r} is set twice (lines {first} and {second}); each slave "
-            "joint takes one source",
+            f"slave joint {quote(joint, 80)} is set twice (lines {first} and {second}); each "
+            "slave joint takes one source",
         )
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise MappingError(f"joint table {path}: not valid TOML: {exc}") from None
+    data = parse_toml_text(text, MappingError, label)
     return parse_table(data, source=path)

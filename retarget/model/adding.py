@@ -16,6 +16,7 @@ from pathlib import Path
 
 from retarget.errors import RegistryError, close_matches
 from retarget.io.files import atomic_path
+from retarget.io.limits import label_of, os_reason
 from retarget.model.analysis import TABLE_HEADER, HandAnalysis
 from retarget.model.check import check_hand
 from retarget.model.descriptor import (
@@ -65,7 +66,7 @@ def _check_name(name: str) -> None:
 
 
 def _target(name: str, registry: RegistryArg, force: bool) -> Path:
-    existing = descriptor_paths(registry)
+    existing = descriptor_paths(registry, allow_missing=True)
     if name in existing and not force:
         raise RegistryError(
             f"hand {name!r} is already registered ({existing[name]}); pass --force "
@@ -121,9 +122,13 @@ def draft_robot(
     file's stem. The model's path is written in its package form when it lies inside an
     installed package (:func:`~retarget.model.resources.portable_reference`).
     """
-    path = Path(model).expanduser().resolve()
-    if not path.is_file():
-        raise RegistryError(f"model file not found: {path} (give a URDF or MJCF file)")
+    try:
+        path = Path(model).expanduser().resolve()
+        found = path.is_file()
+    except OSError as exc:
+        raise RegistryError(f"model file {label_of(model)}: {os_reason(exc)}") from None
+    if not found:
+        raise RegistryError(f"model file not found: {label_of(path)} (give a URDF or MJCF file)")
     name = name or path.stem.replace(".", "_")
     _check_name(name)
     pairs = list(tags.items()) if isinstance(tags, Mapping) else list(tags or [])
@@ -246,7 +251,7 @@ def add_mirror(
         lines.append(f"description = {_toml_string(description)}")
     text = "\n".join(lines) + "\n"
     stub = parse_descriptor(tomllib.loads(text), source=target)
-    base = find_descriptor(mirror_of, registry)
+    base = find_descriptor(mirror_of, registry, allow_missing=True)
     Hand(mirrored_descriptor(base, stub))
     with atomic_path(target, make_parents=True) as tmp:
         tmp.write_text(text, encoding="utf-8")

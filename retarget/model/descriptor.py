@@ -11,22 +11,24 @@ roll-pitch-yaw in radians with the URDF convention R = Rz(yaw) Ry(pitch) Rx(roll
 
 from __future__ import annotations
 
-import math
-import sys
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from types import MappingProxyType
 from typing import Any
 
-from retarget.errors import DescriptorError, choice_list, close_matches
+from retarget.errors import DescriptorError, choice_list, close_matches, quote, shorten
+from retarget.io.limits import (
+    MAX_TEXT_BYTES,
+    NUMBER_RANGE,
+    label_of,
+    number_in_range,
+    os_reason,
+    parse_toml_text,
+    read_limited,
+)
 from retarget.model.mirror import mirror_xyz_rpy
 from retarget.model.subspace import TAGS
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
 
 SIDES = ("right", "left", "none")
 KINDS = ("hand", "arm")
@@ -130,7 +132,7 @@ class HandDescriptor:
 
 
 def _fail(hand: str, where: str, message: str) -> DescriptorError:
-    return DescriptorError(f"hand {hand!r}: field {where!r}: {message}")
+    return DescriptorError(f"hand {quote(hand, 80)}: field {shorten(where, 120)!r}: {message}")
 
 
 def _check_keys(hand: str, where: str, table: Mapping[str, Any], allowed: tuple[str, ...]) -> None:
@@ -145,26 +147,34 @@ def _check_keys(hand: str, where: str, table: Mapping[str, Any], allowed: tuple[
 
 def _string(hand: str, where: str, value: Any) -> str:
     if not isinstance(value, str) or not value:
-        raise _fail(hand, where, f"expected a non-empty string, got {value!r}")
+        raise _fail(hand, where, f"expected a non-empty string, got {quote(value)}")
     return value
 
 
 def _number(hand: str, where: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise _fail(hand, where, f"expected a finite number, got {value!r}")
-    return float(value)
+    number = number_in_range(value)
+    if number is None:
+        raise _fail(hand, where, f"expected {NUMBER_RANGE}, got {quote(value)}")
+    return number
 
 
 def _triple(hand: str, where: str, value: Any) -> tuple[float, float, float]:
     if not isinstance(value, (list, tuple)) or len(value) != 3:
-        raise _fail(hand, where, f"expected a list of 3 numbers, got {value!r}")
+        raise _fail(hand, where, f"expected a list of 3 numbers, got {quote(value)}")
     x, y, z = (_number(hand, f"{where}[{i}]", v) for i, v in enumerate(value))
     return (x, y, z)
 
 
+def _description(hand: str, data: Mapping[str, Any]) -> str:
+    value = data.get("description", "")
+    if not isinstance(value, str):
+        raise _fail(hand, "description", f"expected a string, got {quote(value)}")
+    return value
+
+
 def _table(hand: str, where: str, value: Any) -> Mapping[str, Any]:
     if not isinstance(value, Mapping):
-        raise _fail(hand, where, f"expected a table, got {value!r}")
+        raise _fail(hand, where, f"expected a table, got {quote(value)}")
     return value
 
 
@@ -174,7 +184,7 @@ def _choice(hand: str, where: str, value: Any, choices: tuple[str, ...]) -> str:
         raise _fail(
             hand,
             where,
-            f"{text!r} is not valid{close_matches(text, choices)}; "
+            f"{quote(text)} is not valid{close_matches(text, choices) if len(text) < 100 else ''}; "
             f"valid choices: {', '.join(choices)}",
         )
     return text
@@ -204,8 +214,12 @@ def _delta(hand: str, value: Any, folder: Path) -> DeltaSpec:
             raise _fail(hand, "delta.poses", "delta from 'poses' needs a poses file (CSV)")
         path = Path(_string(hand, "delta.poses", table["poses"]))
         path = path if path.is_absolute() else folder / path
-        if not path.is_file():
-            raise _fail(hand, "delta.poses", f"file not found: {path}")
+        try:
+            found = path.is_file()
+        except OSError as exc:
+            raise _fail(hand, "delta.poses", f"{label_of(path)}: {os_reason(exc)}") from None
+        if not found:
+            raise _fail(hand, "delta.poses", f"file not found: {label_of(path)}")
         return DeltaSpec(source=source, poses=path)
     if source == "explicit":
         if "values" not in table:
@@ -237,14 +251,14 @@ def parse_descriptor(data: Mapping[str, Any], source: Path | None = None) -> Han
             name=name,
             urdf="",
             joints=MappingProxyType({}),
-            description=str(data.get("description", "")),
+            description=_description(hand, data),
             side=_choice(hand, "side", side, SIDES) if side is not None else "",
             source=source,
             mirror_of=_string(hand, "mirror_of", data["mirror_of"]),
         )
     mirrored = data.get("mirrored", False)
     if not isinstance(mirrored, bool):
-        raise _fail(hand, "mirrored", f"expected true or false, got {mirrored!r}")
+        raise _fail(hand, "mirrored", f"expected true or false, got {quote(mirrored)}")
     if "urdf" not in data:
         raise _fail(
             hand,
@@ -305,7 +319,7 @@ def parse_descriptor(data: Mapping[str, Any], source: Path | None = None) -> Han
         name=name,
         urdf=_string(hand, "urdf", data["urdf"]),
         joints=frozen(joints),
-        description=str(data.get("description", "")),
+        description=_description(hand, data),
         root_link=_string(hand, "root_link", root) if root is not None else None,
         side=_choice(hand, "side", data.get("side", "right"), SIDES),
         kind=_choice(hand, "kind", data.get("kind", "hand"), KINDS),
@@ -322,15 +336,22 @@ def parse_descriptor(data: Mapping[str, Any], source: Path | None = None) -> Han
 
 
 def load_descriptor(path: Path) -> HandDescriptor:
-    """Read and validate a descriptor TOML file."""
+    """Read and validate a descriptor TOML file (bounded: at most 4 MiB, 32 levels deep, every
+    number finite within +-1e12; see :mod:`retarget.io.limits`)."""
+    label = f"descriptor {label_of(path)}"
+    raw = read_limited(
+        path,
+        DescriptorError,
+        label,
+        limit=MAX_TEXT_BYTES,
+        kind="descriptor (TOML)",
+        missing=f"descriptor file not found: {label_of(path)}",
+    )
     try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError as exc:
-        raise DescriptorError(f"descriptor file not found: {path}") from exc
-    except (OSError, UnicodeDecodeError) as exc:
-        raise DescriptorError(f"descriptor {path}: cannot be read as TOML text: {exc}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise DescriptorError(f"descriptor {path}: not valid TOML: {exc}") from exc
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise DescriptorError(f"{label}: cannot be read as TOML text: {exc.reason}") from None
+    data = parse_toml_text(text, DescriptorError, label)
     return parse_descriptor(data, source=path)
 
 

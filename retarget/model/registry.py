@@ -23,7 +23,10 @@ from retarget.errors import (
     UnknownHandError,
     choice_list,
     close_matches,
+    quote,
+    shorten,
 )
+from retarget.io.limits import label_of, os_reason, path_exists
 from retarget.model.calibration import Calibration, load_calibration
 from retarget.model.descriptor import (
     HandDescriptor,
@@ -55,19 +58,40 @@ def _as_paths(registry: RegistryArg) -> list[Path]:
 
 def _check_folders(folders: list[Path], where: str) -> None:
     for folder in folders:
-        if folder.exists() and not folder.is_dir():
+        try:
+            is_file = folder.exists() and not folder.is_dir()
+        except OSError as exc:
+            raise RegistryError(f"{where} {label_of(folder)}: {os_reason(exc)}") from None
+        if is_file:
             raise RegistryError(
-                f"{where} {folder}: is a file, not a folder of hand descriptors (*.toml)"
+                f"{where} {label_of(folder)}: is a file, not a folder of hand descriptors (*.toml)"
             )
 
 
-def registry_folders(registry: RegistryArg = None) -> list[Path]:
+def path_is_dir(path: Path) -> bool:
+    """``path.is_dir()`` that says False for a path the system cannot look up."""
+    try:
+        return path.is_dir()
+    except OSError:
+        return False
+
+
+def registry_folders(registry: RegistryArg = None, allow_missing: bool = False) -> list[Path]:
     """Every folder searched for descriptors, in precedence order (see the module docstring).
 
-    A given folder that is a file is an error; one that does not exist (yet) holds no hands.
+    A given folder that is a file is an error; so is one that does not exist, unless
+    ``allow_missing`` (``retarget add`` creates it). Folders of ``RETARGET_REGISTRY`` and the
+    per-user folder that do not exist (yet) hold no hands.
     """
     folders = _as_paths(registry)
     _check_folders(folders, "--registry")
+    if not allow_missing:
+        missing = [label_of(f) for f in folders if not path_is_dir(f)]
+        if missing:
+            raise UnknownHandError(
+                f"registry folders that do not exist: {shorten(', '.join(missing), 400)}; give "
+                "existing folders of hand descriptors (retarget add --registry DIR creates one)"
+            )
     env = [Path(p) for p in os.environ.get("RETARGET_REGISTRY", "").split(os.pathsep) if p]
     _check_folders(env, "RETARGET_REGISTRY folder")
     folders += env
@@ -88,11 +112,12 @@ def writable_folder(registry: RegistryArg = None) -> Path:
     return folders[0] if folders else user_registry_dir()
 
 
-def descriptor_paths(registry: RegistryArg = None) -> dict[str, Path]:
-    """Hand name -> descriptor file, the first folder winning for names found twice."""
+def descriptor_paths(registry: RegistryArg = None, allow_missing: bool = False) -> dict[str, Path]:
+    """Hand name -> descriptor file, the first folder winning for names found twice (a given
+    folder must exist unless ``allow_missing``, see :func:`registry_folders`)."""
     found: dict[str, Path] = {}
-    for folder in registry_folders(registry):
-        if not folder.is_dir():
+    for folder in registry_folders(registry, allow_missing):
+        if not path_is_dir(folder):
             continue
         for path in sorted(folder.glob("*.toml")):
             if path.is_file():
@@ -108,16 +133,20 @@ def hand_names(registry: RegistryArg = None) -> list[str]:
 _resolving: set[str] = set()
 
 
-def find_descriptor(name: str, registry: RegistryArg = None) -> HandDescriptor:
-    """The descriptor registered as ``name``; :class:`UnknownHandError` suggests close names."""
-    paths = descriptor_paths(registry)
+def find_descriptor(
+    name: str, registry: RegistryArg = None, allow_missing: bool = False
+) -> HandDescriptor:
+    """The descriptor registered as ``name``; :class:`UnknownHandError` suggests close names.
+    Given registry folders must exist unless ``allow_missing``."""
+    paths = descriptor_paths(registry, allow_missing)
     if not isinstance(name, str):
-        raise UnknownHandError(f"a hand name must be a string, got {name!r}")
+        raise UnknownHandError(f"a hand name must be a string, got {quote(name)}")
     if name not in paths:
-        missing = [str(f) for f in _as_paths(registry) if not f.exists()]
+        missing = [label_of(f) for f in _as_paths(registry) if not path_exists(f)]
         note = f"; registry folders that do not exist: {', '.join(missing)}" if missing else ""
+        hint = close_matches(name, paths) if len(name) < 100 else ""
         raise UnknownHandError(
-            f"unknown hand {name!r}{close_matches(name, paths)}; registered hands: "
+            f"unknown hand {quote(name, 80)}{hint}; registered hands: "
             f"{choice_list(sorted(paths))} (add one with: retarget add MODEL.urdf|MODEL.xml "
             f"--name NAME; tags are worked out from the kinematics){note}"
         )
@@ -125,19 +154,20 @@ def find_descriptor(name: str, registry: RegistryArg = None) -> HandDescriptor:
     if descriptor.mirror_of is not None:
         if descriptor.mirror_of == name or descriptor.mirror_of in _resolving:
             raise RegistryError(
-                f"{paths[name]}: mirror_of = {descriptor.mirror_of!r} leads back to {name!r}; "
+                f"{paths[name]}: mirror_of = {quote(descriptor.mirror_of, 80)} leads back to "
+                f"{name!r}; "
                 "name a hand described by its own model"
             )
         _resolving.add(name)
         try:
-            base = find_descriptor(descriptor.mirror_of, registry)
+            base = find_descriptor(descriptor.mirror_of, registry, allow_missing)
         finally:
             _resolving.discard(name)
         descriptor = mirrored_descriptor(base, descriptor)
     if descriptor.name != name:
         raise RegistryError(
             f"{paths[name]}: the file is named {name!r} but its name field says "
-            f"{descriptor.name!r}; make them equal"
+            f"{quote(descriptor.name, 80)}; make them equal"
         )
     return descriptor
 

@@ -21,8 +21,17 @@ import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
 
-from retarget.errors import XmlImportError
+from retarget.errors import XmlImportError, quote, shorten
 from retarget.io.files import atomic_path
+from retarget.io.limits import (
+    MAX_TEXT_BYTES,
+    NUMBER_RANGE,
+    duplicates,
+    label_of,
+    number_in_range,
+    os_reason,
+    read_limited,
+)
 from retarget.model.descriptor import HandDescriptor, descriptor_to_toml, parse_descriptor
 from retarget.model.hand import Hand
 from retarget.model.registry import RegistryArg, descriptor_paths, writable_folder
@@ -31,7 +40,11 @@ from retarget.model.subspace import AXES
 from retarget.model.urdf_tree import process_urdf
 
 _DIMENSIONS = {"Spread_Dimension": "spread", "Size_Dimension": "size", "Curl_Dimension": "curl"}
-_KEY = re.compile(r"^d(\d+)$")
+_KEY = re.compile(r"^d([0-9]{1,7})$")
+#: the most joints an XML hand model may declare (``Dimensions``)
+MAX_DIMENSIONS = 1024
+#: the longest hand or joint name read from an XML file
+MAX_NAME_CHARS = 128
 
 
 @dataclass(frozen=True)
@@ -47,6 +60,14 @@ class XmlHand:
     names: dict[int, str]
 
 
+def _indices(indices: list[int]) -> str:
+    """A short list of joint indices for a message."""
+    text = ", ".join(str(k) for k in indices[:20])
+    return f"[{text}{', ...' if len(indices) > 20 else ''}]" + (
+        f" ({len(indices)} in all)" if len(indices) > 20 else ""
+    )
+
+
 def _values(
     element: ET.Element | None, n: int, source: str, field: str, numeric: bool = True
 ) -> dict[int, float] | dict[int, str]:
@@ -60,8 +81,8 @@ def _values(
         match = _KEY.match(key)
         if not match:
             raise XmlImportError(
-                f"{source}: <{field}><DimVals>: attribute {key!r} is not of the form dK "
-                "(d0, d1, ...)"
+                f"{source}: <{field}><DimVals>: attribute {quote(key, 60)} is not of the form dK "
+                f"(d0, d1, ... d{n - 1})"
             )
         index = int(match.group(1))
         if index >= n:
@@ -73,43 +94,66 @@ def _values(
             try:
                 value = float(text)
             except ValueError:
-                raise XmlImportError(f"{source}: <{field}> {key}={text!r}: not a number") from None
-            if not math.isfinite(value):
-                raise XmlImportError(f"{source}: <{field}> {key}={text!r}: not finite")
+                raise XmlImportError(
+                    f"{source}: <{field}> {key}={quote(text, 60)}: not a number"
+                ) from None
+            if number_in_range(value) is None:
+                raise XmlImportError(
+                    f"{source}: <{field}> {key}={quote(text, 60)}: not {NUMBER_RANGE}"
+                )
             out[index] = value
         else:
-            out[index] = text.strip()
+            name = text.strip()
+            if len(name) > MAX_NAME_CHARS:
+                raise XmlImportError(
+                    f"{source}: <{field}> {key}={quote(name, 60)}: a joint name may have at "
+                    f"most {MAX_NAME_CHARS} characters"
+                )
+            out[index] = name
     return out  # type: ignore[return-value]
 
 
 def parse_xml(path: str | Path) -> XmlHand:
-    """Read and check an XML hand model."""
-    source = str(path)
+    """Read and check an XML hand model (bounded: at most 4 MiB, ``Dimensions`` at most
+    :data:`MAX_DIMENSIONS`, every number finite within +-1e12, names of at most
+    :data:`MAX_NAME_CHARS` characters)."""
+    source = label_of(path)
+    data = read_limited(path, XmlImportError, source, limit=MAX_TEXT_BYTES, kind="XML file")
     try:
-        root = ET.parse(path).getroot()
-    except FileNotFoundError:
-        raise XmlImportError(f"{source}: file not found") from None
-    except OSError as exc:
-        raise XmlImportError(f"{source}: cannot read: {exc.strerror}") from None
+        root = ET.fromstring(data)
     except ET.ParseError as exc:
-        raise XmlImportError(f"{source}: not valid XML: {exc}") from None
+        raise XmlImportError(f"{source}: not valid XML: {shorten(exc, 160)}") from None
+    except (ValueError, RecursionError) as exc:  # e.g. entities the parser refuses
+        raise XmlImportError(f"{source}: not valid XML: {shorten(exc, 160)}") from None
     if root.tag != "hand":
-        raise XmlImportError(f"{source}: root element is <{root.tag}>, expected <hand>")
-    try:
-        n = int(root.get("Dimensions", ""))
-    except ValueError:
         raise XmlImportError(
-            f"{source}: <hand Dimensions=...> must be the number of joints, got "
-            f"{root.get('Dimensions')!r}"
-        ) from None
+            f"{source}: root element is <{shorten(root.tag, 60)}>, expected <hand>"
+        )
+    dimensions = root.get("Dimensions", "").strip()
+    if not re.fullmatch(r"[+-]?[0-9]{1,12}", dimensions):
+        raise XmlImportError(
+            f"{source}: <hand Dimensions=...> must be the number of joints (1 to "
+            f"{MAX_DIMENSIONS}), got {quote(root.get('Dimensions'), 60)}"
+        )
+    n = int(dimensions)
     if n <= 0:
         raise XmlImportError(f"{source}: <hand Dimensions={n}> must be positive")
+    if n > MAX_DIMENSIONS:
+        raise XmlImportError(
+            f"{source}: <hand Dimensions={n}>: at most {MAX_DIMENSIONS} joints are read"
+        )
     entries = {axis: _values(root.find(tag), n, source, tag) for tag, axis in _DIMENSIONS.items()}
     missing = [tag for tag in _DIMENSIONS if root.find(tag) is None]
     if len(missing) == 3:
         raise XmlImportError(f"{source}: no dimension elements; expected {', '.join(_DIMENSIONS)}")
+    name = root.get("Name", Path(path).stem)
+    if len(name) > MAX_NAME_CHARS:
+        raise XmlImportError(
+            f"{source}: <hand Name={quote(name, 60)}>: a hand name may have at most "
+            f"{MAX_NAME_CHARS} characters"
+        )
     return XmlHand(
-        name=root.get("Name", Path(path).stem),
+        name=name,
         n=n,
         entries=entries,  # type: ignore[arg-type]
         origin=_values(root.find("Origin"), n, source, "Origin"),  # type: ignore[arg-type]
@@ -140,7 +184,7 @@ def tags_from_xml(hand: XmlHand, source: str) -> list[str]:
 
 
 def _safe_name(text: str) -> str:
-    name = re.sub(r"[^A-Za-z0-9_-]+", "_", text).strip("_")
+    name = re.sub(r"[^A-Za-z0-9_-]+", "_", text).strip("_")[:MAX_NAME_CHARS]
     return name or "imported_hand"
 
 
@@ -176,10 +220,10 @@ def import_xml(
 ) -> Path:
     """Write a descriptor (and, without ``urdf``, a joints-only URDF) for an XML hand model
     into a user registry folder; returns the descriptor's path."""
-    source = str(xml)
+    source = label_of(xml)
     model = parse_xml(xml)
     hand_name = _safe_name(name or model.name)
-    existing = descriptor_paths(registry)
+    existing = descriptor_paths(registry, allow_missing=True)
     if hand_name in existing and not force:
         raise XmlImportError(
             f"hand {hand_name!r} is already registered ({existing[hand_name]}); pass --force "
@@ -190,24 +234,29 @@ def import_xml(
     folder = writable_folder(registry)
     urdf_text = None
     if urdf is not None:
-        urdf_path = Path(urdf).expanduser().resolve()
-        if not urdf_path.is_file():
-            raise XmlImportError(f"--urdf {urdf}: file not found")
+        try:
+            urdf_path = Path(urdf).expanduser().resolve()
+            found = urdf_path.is_file()
+        except OSError as exc:
+            raise XmlImportError(f"--urdf {label_of(urdf)}: {os_reason(exc)}") from None
+        if not found:
+            raise XmlImportError(f"--urdf {label_of(urdf)}: file not found")
 
         probe = process_urdf(HandDescriptor(name=hand_name, urdf=str(urdf_path), joints={}))
         actuated = list(probe.actuated_joints)
         if len(actuated) != model.n:
             raise XmlImportError(
-                f"{source}: Dimensions={model.n} but {urdf_path.name} has {len(actuated)} "
-                f"actuated joints ({', '.join(actuated)})"
+                f"{source}: Dimensions={model.n} but {label_of(urdf_path.name)} has "
+                f"{len(actuated)} actuated joints ({shorten(', '.join(actuated), 400)})"
             )
         if model.names:
             joints = [model.names.get(k, "") for k in range(model.n)]
             unknown = [j for j in joints if j not in actuated]
             if unknown:
                 raise XmlImportError(
-                    f"{source}: Joint_Names {unknown} are not joints of {urdf_path.name}; "
-                    f"its actuated joints: {', '.join(actuated)}"
+                    f"{source}: Joint_Names {quote(unknown)} are not joints of "
+                    f"{label_of(urdf_path.name)}; its actuated joints: "
+                    f"{shorten(', '.join(actuated), 400)}"
                 )
         else:
             joints = actuated
@@ -217,21 +266,25 @@ def import_xml(
         if missing:
             raise XmlImportError(
                 f"{source}: without --urdf the limits come from Joint_Maxima / Joint_Minima, "
-                f"which miss joints {missing}; give both for every joint or pass --urdf"
+                f"which miss joints {_indices(missing)}; give both for every joint or pass --urdf"
             )
         lower = [model.minima[k] * scale for k in range(model.n)]
         upper = [model.maxima[k] * scale for k in range(model.n)]
         bad = [k for k in range(model.n) if lower[k] > upper[k]]
         if bad:
-            raise XmlImportError(f"{source}: Joint_Minima > Joint_Maxima for joints {bad}")
+            raise XmlImportError(
+                f"{source}: Joint_Minima > Joint_Maxima for joints {_indices(bad)}"
+            )
         urdf_path = folder / f"{hand_name}.urdf"
         urdf_text = _joints_only_urdf(hand_name, joints, lower, upper)
-    if len(set(joints)) != len(joints):
-        dupes = sorted({j for j in joints if joints.count(j) > 1})
-        raise XmlImportError(f"{source}: Joint_Names names joints twice: {', '.join(dupes)}")
+    dupes = duplicates(joints)
+    if dupes:
+        raise XmlImportError(
+            f"{source}: Joint_Names names joints twice: {shorten(', '.join(dupes), 200)}"
+        )
     data = {
         "name": hand_name,
-        "description": f"imported from {Path(xml).name}"
+        "description": f"imported from {shorten(Path(xml).name, 100)}"
         + (" (joints only, limits from the XML)" if urdf is None else ""),
         # a generated URDF sits beside the descriptor (relative), a given one is absolute
         "urdf": f"{hand_name}.urdf" if urdf_text is not None else portable_reference(urdf_path),
@@ -250,9 +303,9 @@ def import_xml(
         Hand(parse_descriptor(data, source=scratch_descriptor))
     descriptor = parse_descriptor(data, source=path)
     if urdf_text is not None:
-        with atomic_path(urdf_path, make_parents=True) as tmp:
+        with atomic_path(urdf_path, make_parents=True, force=force) as tmp:
             tmp.write_text(urdf_text, encoding="utf-8")
-    with atomic_path(path, make_parents=True) as tmp:
+    with atomic_path(path, make_parents=True, force=force) as tmp:
         tmp.write_text(descriptor_to_toml(descriptor), encoding="utf-8")
     return path
 

@@ -23,7 +23,6 @@ map ``q = x @ W.T + b``, applied to one frame (m,) or many (T, m).
 from __future__ import annotations
 
 import math
-import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -32,13 +31,27 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from retarget.errors import DeviceDataError, LayoutError, choice_list, close_matches
+from retarget.errors import (
+    DeviceDataError,
+    LayoutError,
+    choice_list,
+    close_matches,
+    quote,
+    shorten,
+)
 from retarget.io.bundled import data_dir
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
+from retarget.io.limits import (
+    MAX_COLUMNS,
+    MAX_DATA_BYTES,
+    MAX_NUMBER,
+    MAX_TEXT_BYTES,
+    NUMBER_RANGE,
+    label_of,
+    number_in_range,
+    parse_toml_text,
+    path_is_file,
+    read_limited,
+)
 
 if TYPE_CHECKING:
     from retarget.model.hand import Hand
@@ -86,30 +99,33 @@ class DeviceLayout:
     def __post_init__(self) -> None:
         if self.unit not in UNITS:
             raise LayoutError(
-                f"{self.source}: field 'unit': {self.unit!r} is not a unit; units: "
-                f"{', '.join(UNITS)}"
+                f"{label_of(self.source)}: field 'unit': {quote(self.unit, 60)} is not a unit; "
+                f"units: {', '.join(UNITS)}"
             )
+        source = label_of(self.source)
         if len(set(self.columns)) != len(self.columns) or not self.columns:
-            raise LayoutError(
-                f"{self.source}: field 'columns' must name at least one column, each once"
-            )
+            raise LayoutError(f"{source}: field 'columns' must name at least one column, each once")
+        for what, count in (("columns", len(self.columns)), ("joints", len(self.joints))):
+            if count > MAX_COLUMNS:
+                raise LayoutError(
+                    f"{source}: field {what!r} has {count:,} entries; at most {MAX_COLUMNS:,}"
+                )
+        known = set(self.columns)
         seen: set[str] = set()
         for spec in self.joints:
+            where = f"{source}: field {shorten('joints.' + spec.joint, 120)!r}"
             if spec.joint in seen:
-                raise LayoutError(f"{self.source}: joint {spec.joint!r} is given twice")
+                raise LayoutError(f"{source}: joint {quote(spec.joint, 80)} is given twice")
             seen.add(spec.joint)
             for column in spec.columns:
-                if column not in self.columns:
+                if column not in known:
+                    hint = close_matches(column, self.columns) if len(column) < 100 else ""
                     raise LayoutError(
-                        f"{self.source}: field 'joints.{spec.joint}': unknown column "
-                        f"{column!r}{close_matches(column, self.columns)}; columns: "
-                        f"{choice_list(self.columns)}"
+                        f"{where}: unknown column {quote(column, 80)}{hint}; columns: "
+                        f"{shorten(choice_list(self.columns), 600)}"
                     )
-            if not (math.isfinite(spec.scale) and math.isfinite(spec.offset)):
-                raise LayoutError(
-                    f"{self.source}: field 'joints.{spec.joint}': scale and offset must be "
-                    "finite numbers"
-                )
+            if number_in_range(spec.scale) is None or number_in_range(spec.offset) is None:
+                raise LayoutError(f"{where}: scale and offset must be {NUMBER_RANGE}")
 
     @property
     def joint_names(self) -> tuple[str, ...]:
@@ -130,17 +146,18 @@ class DeviceLayout:
             if extra:
                 parts.append(f"joints the hand does not have: {choice_list(extra)}")
             raise LayoutError(
-                f"{self.source}: layout {self.name!r} does not fit the hand's joints: "
-                f"{'; '.join(parts)}; give every joint of {self.hand!r} exactly once "
-                "(a constant with {{ value = ... }})"
+                f"{label_of(self.source)}: layout {quote(self.name, 60)} does not fit the hand's "
+                f"joints: {shorten('; '.join(parts), 600)}; give every joint of "
+                f"{quote(self.hand, 60)} exactly once (a constant with {{ value = ... }})"
             )
         factor = UNITS[self.unit]
+        index = {column: k for k, column in enumerate(self.columns)}
         w = np.zeros((len(joint_names), len(self.columns)))
         b = np.zeros(len(joint_names))
         for row, joint in enumerate(joint_names):
             spec = by_joint[joint]
             for column in spec.columns:
-                w[row, self.columns.index(column)] += spec.scale * factor
+                w[row, index[column]] += spec.scale * factor
             b[row] = spec.offset
         return w, b
 
@@ -171,8 +188,16 @@ class LayoutMapper:
         return out
 
 
+def _layout_number(raw: dict[str, Any], key: str, default: float, where: str) -> float:
+    value = raw.get(key, default)
+    number = number_in_range(value)
+    if number is None:
+        raise LayoutError(f"{where}: {key!r} must be {NUMBER_RANGE}, got {quote(value, 60)}")
+    return number
+
+
 def _joint_source(joint: str, raw: Any, source: str) -> JointSource:
-    where = f"{source}: field 'joints.{joint}'"
+    where = f"{source}: field {shorten('joints.' + joint, 120)!r}"
     if not isinstance(raw, dict):
         raise LayoutError(
             f'{where}: expected a table like {{ column = "NAME" }}, {{ columns = [...] }} '
@@ -180,77 +205,105 @@ def _joint_source(joint: str, raw: Any, source: str) -> JointSource:
         )
     unknown = [k for k in raw if k not in _JOINT_KEYS]
     if unknown:
+        hint = close_matches(unknown[0], _JOINT_KEYS) if len(unknown[0]) < 100 else ""
         raise LayoutError(
-            f"{where}: unknown key {unknown[0]!r}{close_matches(unknown[0], _JOINT_KEYS)}; "
-            f"keys: {', '.join(_JOINT_KEYS)}"
+            f"{where}: unknown key {quote(unknown[0], 60)}{hint}; keys: {', '.join(_JOINT_KEYS)}"
         )
     kinds = [k for k in ("column", "columns", "value") if k in raw]
     if len(kinds) != 1:
         raise LayoutError(f"{where}: give exactly one of 'column', 'columns' or 'value'")
-    try:
-        if "value" in raw:
-            if "scale" in raw or "offset" in raw:
-                raise LayoutError(f"{where}: a constant 'value' takes no scale or offset")
-            return JointSource(joint, (), 1.0, float(raw["value"]))
-        columns = (raw["column"],) if "column" in raw else tuple(raw["columns"])
-        if not columns or not all(isinstance(c, str) for c in columns):
-            raise LayoutError(f"{where}: columns must be one or more column names")
-        return JointSource(
-            joint, columns, float(raw.get("scale", 1.0)), float(raw.get("offset", 0.0))
-        )
-    except (TypeError, ValueError):
-        raise LayoutError(f"{where}: scale, offset and value must be numbers") from None
+    if "value" in raw:
+        if "scale" in raw or "offset" in raw:
+            raise LayoutError(f"{where}: a constant 'value' takes no scale or offset")
+        return JointSource(joint, (), 1.0, _layout_number(raw, "value", 0.0, where))
+    if "column" in raw:
+        columns: tuple[Any, ...] = (raw["column"],)
+    elif isinstance(raw["columns"], list):
+        columns = tuple(raw["columns"])
+    else:
+        columns = ()
+    if not columns or not all(isinstance(c, str) for c in columns):
+        raise LayoutError(f"{where}: columns must be one or more column names")
+    return JointSource(
+        joint,
+        columns,
+        _layout_number(raw, "scale", 1.0, where),
+        _layout_number(raw, "offset", 0.0, where),
+    )
+
+
+def _text_field(data: dict[str, Any], key: str, default: str | None, source: str) -> str:
+    value = data.get(key, default)
+    if not isinstance(value, str):
+        raise LayoutError(f"{source}: field {key!r} must be a string, got {quote(value, 60)}")
+    return value
 
 
 def parse_layout(data: dict[str, Any], source: str) -> DeviceLayout:
     """A layout from parsed TOML ``data``; ``source`` names the file in error messages."""
+    label = label_of(source)
     unknown = [k for k in data if k not in _TOP_KEYS]
     if unknown:
+        hint = close_matches(unknown[0], _TOP_KEYS) if len(unknown[0]) < 100 else ""
         raise LayoutError(
-            f"{source}: unknown field {unknown[0]!r}{close_matches(unknown[0], _TOP_KEYS)}; "
-            f"fields: {', '.join(_TOP_KEYS)}"
+            f"{label}: unknown field {quote(unknown[0], 60)}{hint}; fields: {', '.join(_TOP_KEYS)}"
         )
     for key in ("name", "hand", "columns", "joints"):
         if key not in data:
-            raise LayoutError(f"{source}: field {key!r} is required")
+            raise LayoutError(f"{label}: field {key!r} is required")
     columns = data["columns"]
     leading = data.get("leading", [])
     for key, value in (("columns", columns), ("leading", leading)):
         if not isinstance(value, list) or not all(isinstance(c, str) for c in value):
-            raise LayoutError(f"{source}: field {key!r} must be a list of column names")
+            raise LayoutError(f"{label}: field {key!r} must be a list of column names")
     if not isinstance(data["joints"], dict):
-        raise LayoutError(f"{source}: field 'joints' must be a table of joint = {{ ... }}")
-    joints = tuple(_joint_source(j, raw, source) for j, raw in data["joints"].items())
+        raise LayoutError(f"{label}: field 'joints' must be a table of joint = {{ ... }}")
+    if len(data["joints"]) > MAX_COLUMNS or len(columns) + len(leading) > MAX_COLUMNS:
+        raise LayoutError(
+            f"{label}: more than {MAX_COLUMNS:,} joints or columns; a layout may have at most "
+            f"{MAX_COLUMNS:,} of each"
+        )
+    joints = tuple(_joint_source(j, raw, label) for j, raw in data["joints"].items())
     return DeviceLayout(
-        name=str(data["name"]),
-        hand=str(data["hand"]),
-        unit=str(data.get("unit", "rad")),
+        name=_text_field(data, "name", None, label),
+        hand=_text_field(data, "hand", None, label),
+        unit=_text_field(data, "unit", "rad", label),
         columns=tuple(columns),
         joints=joints,
         leading=tuple(leading),
-        description=str(data.get("description", "")),
+        description=_text_field(data, "description", "", label),
         source=source,
     )
 
 
 def load_layout(name_or_path: str | Path) -> DeviceLayout:
-    """A shipped layout by name (:func:`layout_names`) or a layout TOML file by path."""
+    """A shipped layout by name (:func:`layout_names`) or a layout TOML file by path (bounded:
+    at most 4 MiB, 32 levels deep, every number finite within +-1e12)."""
     text = str(name_or_path)
     path = Path(text)
-    if not (text.endswith(".toml") or path.is_file()):
+    if not (text.endswith(".toml") or path_is_file(path)):
         path = layouts_dir() / f"{text}.toml"
-        if not path.is_file():
+        if not path_is_file(path):
             names = layout_names()
+            hint = close_matches(text, names) if len(text) < 100 else ""
             raise LayoutError(
-                f"unknown layout {text!r}{close_matches(text, names)}; layouts: "
+                f"unknown layout {quote(text, 80)}{hint}; layouts: "
                 f"{', '.join(names)} (or a path to a layout .toml file)"
             )
+    label = label_of(path)
+    raw = read_limited(
+        path,
+        LayoutError,
+        label,
+        limit=MAX_TEXT_BYTES,
+        kind="layout (TOML)",
+        missing=f"layout file not found: {label}",
+    )
     try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise LayoutError(f"layout file not found: {path}") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise LayoutError(f"{path}: not a valid TOML layout: {exc}") from None
+        content = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise LayoutError(f"{label}: not a valid TOML layout: {exc.reason}") from None
+    data = parse_toml_text(content, LayoutError, label, bad="not a valid TOML layout")
     return parse_layout(data, str(path))
 
 
@@ -276,35 +329,40 @@ def _clock_seconds(rows: FloatArray, leading: Sequence[str]) -> FloatArray | Non
 def read_device_text(path: str | Path, layout: DeviceLayout, rate: float = 60.0) -> DeviceRecording:
     """Read a whitespace-separated device recording: ``layout.leading`` columns, then
     ``layout.columns``. Times come from hour/minute/seconds leading fields when present
-    (relative to the first line), else from ``rate`` [Hz]."""
+    (relative to the first line), else from ``rate`` [Hz]. Bounded like every reader
+    (:mod:`retarget.io.limits`: 512 MiB)."""
     path = Path(path)
+    label = label_of(path)
     width = len(layout.leading) + len(layout.columns)
     rows: list[list[float]] = []
+    raw = read_limited(path, DeviceDataError, label, limit=MAX_DATA_BYTES, kind="device text file")
     try:
-        lines = path.read_text(encoding="utf-8").splitlines()
-    except FileNotFoundError:
-        raise DeviceDataError(f"{path}: file not found") from None
+        lines = raw.decode("utf-8").splitlines()
     except UnicodeDecodeError:
-        raise DeviceDataError(f"{path}: not a text file") from None
+        raise DeviceDataError(f"{label}: not a text file") from None
+    del raw
     for number, line in enumerate(lines, start=1):
         fields = line.split()
         if not fields or fields[0].startswith("#"):
             continue
         if len(fields) != width:
             raise DeviceDataError(
-                f"{path}: line {number} has {len(fields)} fields; layout {layout.name!r} "
-                f"expects {width} ({len(layout.leading)} leading + {len(layout.columns)} data)"
+                f"{label}: line {number} has {len(fields)} fields; layout "
+                f"{quote(layout.name, 60)} expects {width} ({len(layout.leading)} leading + "
+                f"{len(layout.columns)} data)"
             )
         try:
             rows.append([float(f) for f in fields])
         except ValueError:
-            raise DeviceDataError(f"{path}: line {number}: a field is not a number") from None
+            raise DeviceDataError(f"{label}: line {number}: a field is not a number") from None
     if not rows:
-        raise DeviceDataError(f"{path}: no data lines")
+        raise DeviceDataError(f"{label}: no data lines")
     data = np.array(rows)
     time = _clock_seconds(data, layout.leading)
     if time is None:
         time = np.arange(len(data)) / rate
+    if not np.all(np.isfinite(time)) or np.any(np.abs(time) > MAX_NUMBER):
+        raise DeviceDataError(f"{label}: the time fields are not finite numbers")
     if np.any(np.diff(time) < 0):
-        raise DeviceDataError(f"{path}: time goes backwards")
+        raise DeviceDataError(f"{label}: time goes backwards")
     return DeviceRecording(values=data[:, len(layout.leading) :], time=time, source=str(path))
