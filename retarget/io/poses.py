@@ -15,6 +15,8 @@ from __future__ import annotations
 import csv
 import io
 import math
+from array import array
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -96,16 +98,11 @@ def _number(text: str, source: str, line: int, column: str) -> float:
     return value
 
 
-def _rows(path: Path, source: str) -> list[tuple[int, list[str]]]:
-    """The non-blank, non-comment rows of a pose CSV with their line numbers (bounded)."""
+def _rows(path: Path, source: str) -> Iterator[tuple[int, list[str]]]:
+    """The non-blank, non-comment rows of a pose CSV with their line numbers (bounded; decoded
+    as they are read)."""
     raw = read_limited(path, PoseFileError, source, limit=MAX_DATA_BYTES, kind="CSV file")
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError:
-        raise PoseFileError(f"{source}: not a text CSV file") from None
-    del raw
-    reader = csv.reader(io.StringIO(text, newline=""))
-    numbered: list[tuple[int, list[str]]] = []
+    reader = csv.reader(io.TextIOWrapper(io.BytesIO(raw), encoding="utf-8", newline=""))
     try:
         for row in reader:
             if row and any(c.strip() for c in row) and not row[0].lstrip().startswith("#"):
@@ -114,7 +111,9 @@ def _rows(path: Path, source: str) -> list[tuple[int, list[str]]]:
                         f"{source}: line {reader.line_num} has {len(row):,} values; at most "
                         f"{MAX_COLUMNS:,} are read (the header names {len(COLUMNS)})"
                     )
-                numbered.append((reader.line_num, row))
+                yield reader.line_num, row
+    except UnicodeDecodeError:
+        raise PoseFileError(f"{source}: not a text CSV file") from None
     except csv.Error as exc:
         reason = str(exc)
         if "field larger than field limit" in reason:
@@ -122,7 +121,6 @@ def _rows(path: Path, source: str) -> list[tuple[int, list[str]]]:
         raise PoseFileError(
             f"{source}: line {reader.line_num}: not a readable CSV row ({shorten(reason, 120)})"
         ) from None
-    return numbered
 
 
 def read_pose_stream(path: str | Path, tolerance: float = QUAT_NORM_TOLERANCE) -> PoseStream:
@@ -138,9 +136,10 @@ def read_pose_stream(path: str | Path, tolerance: float = QUAT_NORM_TOLERANCE) -
     source = label_of(path)
     numbered = _rows(path, source)
     expected = ", ".join(COLUMNS)
-    if not numbered:
+    first = next(numbered, None)
+    if first is None:
         raise PoseFileError(f"{source}: empty file; expected a header row: {expected}")
-    header_line, header_row = numbered[0]
+    header_line, header_row = first
     header = [h.strip() for h in header_row]
     unknown = [h for h in header if h not in COLUMNS]
     if unknown:
@@ -159,18 +158,20 @@ def read_pose_stream(path: str | Path, tolerance: float = QUAT_NORM_TOLERANCE) -
     dupes = duplicates(header)
     if dupes:
         raise PoseFileError(f"{source}: line {header_line}: columns named twice: {dupes}")
-    rows = numbered[1:]
-    if not rows:
-        raise PoseFileError(f"{source}: no pose rows after the header")
     order = [header.index(c) for c in COLUMNS]
-    values = np.empty((len(rows), len(COLUMNS)))
-    for r, (line, row) in enumerate(rows):
+    flat = array("d")
+    lines = array("q")
+    for line, row in numbered:
         if len(row) != len(header):
             raise PoseFileError(
                 f"{source}: line {line} has {len(row)} values, the header has {len(header)}"
             )
         for k, c in enumerate(order):
-            values[r, k] = _number(row[c].strip(), source, line, COLUMNS[k])
+            flat.append(_number(row[c].strip(), source, line, COLUMNS[k]))
+        lines.append(line)
+    if not lines:
+        raise PoseFileError(f"{source}: no pose rows after the header")
+    values = np.frombuffer(flat, dtype=float).reshape(len(lines), len(COLUMNS)).copy()
     time, position, quat = values[:, 0], values[:, 1:4], values[:, 4:8]
     norms = np.linalg.norm(quat, axis=1)
     bad = np.abs(norms - 1.0) > tolerance
@@ -178,7 +179,7 @@ def read_pose_stream(path: str | Path, tolerance: float = QUAT_NORM_TOLERANCE) -
         r = int(np.argmax(bad))
         kind = "zero" if norms[r] < 1e-12 else f"not unit (norm {norms[r]:.6g})"
         raise PoseFileError(
-            f"{source}: line {rows[r][0]}: quaternion (qx, qy, qz, qw) = "
+            f"{source}: line {lines[r]}: quaternion (qx, qy, qz, qw) = "
             f"{tuple(float(v) for v in quat[r])} is {kind}; a unit quaternion is expected "
             f"(norms within {tolerance:g} of 1 are normalised)"
         )
@@ -187,7 +188,7 @@ def read_pose_stream(path: str | Path, tolerance: float = QUAT_NORM_TOLERANCE) -
     if back.any():
         r = int(np.argmax(back)) + 1
         raise PoseFileError(
-            f"{source}: line {rows[r][0]}: time goes backwards ({time[r - 1]:.6g} -> "
+            f"{source}: line {lines[r]}: time goes backwards ({time[r - 1]:.6g} -> "
             f"{time[r]:.6g} s); times must be non-decreasing seconds"
         )
     return PoseStream(time=time, position=position, quat_xyzw=quat, source=str(path))

@@ -228,18 +228,17 @@ class RecoveryReport:
 def _read_csv_tolerant(path: Path, from_journal: bool) -> tuple[Recording, RecoveryReport]:
     label = label_of(path)
     raw = read_limited(path, RecordingError, label, limit=MAX_DATA_BYTES, kind="CSV file")
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError:
-        raise RecordingError(f"{label}: not a text CSV file") from None
     # only the first three non-blank lines decide whether this is a header-only recording
     lines: list[str] = []
-    for line in io.StringIO(text, newline=""):
+    for line in io.BytesIO(raw):
         if line.strip():
-            lines.append(line)
+            try:
+                lines.append(line.decode("utf-8"))
+            except UnicodeDecodeError:
+                raise RecordingError(f"{label}: not a text CSV file") from None
             if len(lines) > 2:
                 break
-    if len(lines) <= 2 and not (lines and text.endswith("\n") and len(lines) == 2):
+    if len(lines) <= 2 and not (lines and raw.endswith(b"\n") and len(lines) == 2):
         # header only (stopped before its first chunk), or header + a cut-off first row
         partial = len(lines) == 2
         try:

@@ -167,12 +167,8 @@ def read_csv(path: Path) -> Recording:
     :mod:`retarget.io.limits` (file size, columns, field length)."""
     source = label_of(path)
     raw = read_limited(path, RecordingError, source, limit=MAX_DATA_BYTES, kind="CSV file")
-    try:
-        text = raw.decode("utf-8-sig")
-    except UnicodeDecodeError:
-        raise RecordingError(f"{source}: not a text CSV file") from None
-    del raw
-    reader = csv.reader(io.StringIO(text, newline=""))
+    # decoded as it is parsed: no second copy of a large file in memory
+    reader = csv.reader(io.TextIOWrapper(io.BytesIO(raw), encoding="utf-8-sig", newline=""))
     header: list[str] | None = None
     joint_cols: list[int] = []
     time_col = pose_col = -1
@@ -209,6 +205,8 @@ def read_csv(path: Path) -> Recording:
                 take(*pending)
                 frames += 1
             pending = (reader.line_num, row)
+    except UnicodeDecodeError:
+        raise RecordingError(f"{source}: not a text CSV file") from None
     except csv.Error as exc:
         reason = str(exc)
         if "field larger than field limit" in reason:
@@ -220,10 +218,10 @@ def read_csv(path: Path) -> Recording:
         raise RecordingError(f"{source}: empty file; expected a header row of joint names")
     truncated = 0
     if pending is not None:
-        if frames >= 1 and not text.endswith("\n") and _cut_off(pending[1], header):
+        if frames >= 1 and not raw.endswith(b"\n") and _cut_off(pending[1], header):
             # A crash mid-write (e.g. kill -9 of a live recording) leaves a partial last line:
             # drop it and say so, rather than refusing the whole file.
-            truncated = len(text) - (text.rfind("\n") + 1)
+            truncated = len(raw) - (raw.rfind(b"\n") + 1)
         else:
             take(*pending)
             frames += 1

@@ -11,6 +11,7 @@ roll-pitch-yaw in radians with the URDF convention R = Rz(yaw) Ry(pitch) Rx(roll
 
 from __future__ import annotations
 
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -361,8 +362,7 @@ def _toml_value(value: Any) -> str:
     if isinstance(value, (int, float)):
         return repr(float(value)) if isinstance(value, float) else str(value)
     if isinstance(value, str):
-        escaped = value.replace("\\", "\\\\").replace('"', '\\"')
-        return f'"{escaped}"'
+        return _toml_string(value)
     if isinstance(value, (list, tuple)):
         return "[" + ", ".join(_toml_value(v) for v in value) + "]"
     if isinstance(value, Mapping):
@@ -372,9 +372,20 @@ def _toml_value(value: Any) -> str:
     raise TypeError(f"cannot write {value!r} to TOML")
 
 
+def _toml_string(text: str) -> str:
+    """A TOML basic string: backslash, quote and control characters escaped (a newline or DEL
+    written raw would not read back)."""
+    escaped = text.replace("\\", "\\\\").replace('"', '\\"')
+    escaped = _CONTROL.sub(lambda m: f"\\u{ord(m.group()):04x}", escaped)
+    return f'"{escaped}"'
+
+
+_CONTROL = re.compile("[\x00-\x1f\x7f]")
+_BARE_KEY = re.compile("[A-Za-z0-9_-]+")
+
+
 def _toml_key(key: str) -> str:
-    bare = key.replace("_", "").replace("-", "").isalnum()
-    return key if bare else _toml_value(key)
+    return key if _BARE_KEY.fullmatch(key) else _toml_string(key)
 
 
 def _frame_value(spec: FrameSpec) -> Any:

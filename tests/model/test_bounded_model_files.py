@@ -3,6 +3,7 @@ registry folders are read within stated limits; every violation is one short err
 
 from __future__ import annotations
 
+import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -20,11 +21,16 @@ from retarget.errors import (
     XmlImportError,
 )
 from retarget.mappings.joint_table import load_table
-from retarget.model.descriptor import load_descriptor
+from retarget.model.descriptor import descriptor_to_toml, load_descriptor, parse_descriptor
 from retarget.model.registry import find_descriptor, list_hands, registry_folders
 from retarget.model.resources import robots_dir
 from retarget.model.xml_import import import_xml, parse_xml
 from retarget.teleop.devices.layouts import load_layout
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
 
 HUGE = "1" + "0" * 400  # 10**400: an OverflowError traceback before
 DIGITS = "9" * 5000  # over Python's 4300-digit limit: a ValueError traceback before
@@ -253,3 +259,17 @@ def test_too_long_paths_in_the_python_api_are_one_short_error(
         call()
     text = short(caught.value)
     assert "characters" in text  # the path (or name) is shortened, with its length
+
+
+def test_a_descriptor_written_back_reads_the_same(tmp_path: Path) -> None:
+    """Found by the fuzzer: a newline, DEL or a non-ASCII key did not survive descriptor_to_toml."""
+    (tmp_path / "sdh8_calibration_poses.csv").write_bytes(
+        (robots_dir() / "sdh8_calibration_poses.csv").read_bytes()
+    )
+    text = SDH8.replace('description = "', 'description = "two\\nlines \\u007f \\\\ \\" ', 1)
+    text = text.replace("[joints]", '[joints]\n"é" = "none"\n"a.b" = "none"', 1)
+    descriptor = load_descriptor(write(tmp_path, "sdh8.toml", text))
+    again = parse_descriptor(
+        tomllib.loads(descriptor_to_toml(descriptor)), source=descriptor.source
+    )
+    assert again == descriptor and "\n" in again.description
