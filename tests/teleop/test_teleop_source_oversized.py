@@ -102,8 +102,9 @@ def test_a_source_that_binds_survives_a_message_over_the_hard_cap() -> None:
 
 
 def test_one_poll_is_bounded_under_a_flood(publisher) -> None:
-    """Thousands of poison messages waiting: one poll works at most about its budget, the
-    rest waits for the next polls, and the good message at the end is still delivered."""
+    """Hundreds of poison messages waiting, a good one last: one poll parses for about its
+    budget, then skips to the newest messages, so the good one is delivered at once; the
+    messages skipped unparsed are counted, and the poll stays short."""
     socket, address = publisher
     rng = random.Random(13)
     source = ZmqSource(address, NAMES, poll_budget=0.002)
@@ -115,17 +116,33 @@ def test_one_poll_is_bounded_under_a_flood(publisher) -> None:
             socket.send(deep if rng.random() < 0.5 else b'{"stamp": 1e999}')
         socket.send(good(42.0))
         time.sleep(0.3)  # everything has arrived
-        polls: list[float] = []
-        frame = None
-        deadline = time.monotonic() + 10
-        while frame is None and time.monotonic() < deadline:
-            start = time.perf_counter()
-            frame = source.poll(time.time())
-            polls.append(time.perf_counter() - start)
+        start = time.perf_counter()
+        frame = source.poll(time.time())
+        took = time.perf_counter() - start
+        assert source.poll(time.time()) is None  # nothing was left behind
     finally:
         source.close()
     assert frame is not None and frame.stamp == 42.0
-    assert len(polls) > 1  # it took several polls
-    assert max(polls) < 0.002 + 0.005  # the budget, plus one message over it, plus slack
+    assert took < 2 * 0.002 + 0.01  # two budgets, one message over, taking the rest, slack
     counters = source.counters()
-    assert counters["malformed_too_deep"] + counters["malformed_bad_number"] == 400
+    parsed = counters["malformed_too_deep"] + counters["malformed_bad_number"]
+    assert counters["backlog_skipped"] > 300 and parsed + counters["backlog_skipped"] == 400
+
+
+def test_a_steady_stream_is_parsed_in_full(publisher) -> None:
+    """No backlog, no skipping: every message of a batch that fits the budget is counted."""
+    socket, address = publisher
+    source = ZmqSource(address, NAMES, poll_budget=0.05)
+    source.open(time.time())
+    try:
+        subscribe(source, socket)
+        for k in range(50):
+            socket.send(b"[" * 100 if k % 2 else good(float(k)))
+        socket.send(good(99.0))
+        time.sleep(0.2)
+        frame = source.poll(time.time())
+    finally:
+        source.close()
+    assert frame is not None and frame.stamp == 99.0
+    counters = source.counters()
+    assert counters["malformed_too_deep"] == 25 and counters["backlog_skipped"] == 0

@@ -11,10 +11,13 @@ Nothing a sender does stops the source or stalls the loop that polls it:
   refused by ZeroMQ before it is held in memory, which drops that connection: the source
   notices (a socket monitor), connects again at once and counts a ``reconnects`` (a source
   that binds needs nothing: the sender reconnects);
-* one poll reads and parses messages for at most its time budget (``poll_budget`` [s], by
-  default a quarter of the time since the previous poll, between 0.2 and 5 ms) plus one
-  message; what is still waiting is read by the next polls, and ZeroMQ's queue of
-  ``RCVHWM`` messages drops the excess of a flood.
+* one poll reads and parses messages, oldest first, for at most its time budget
+  (``poll_budget`` [s], by default a quarter of the time since the previous poll, between 0.2
+  and 5 ms) plus one message. If messages are still waiting then (a flood, or a loop that was
+  held up), it takes them all without parsing, parses them newest first for at most one more
+  budget until a valid frame turns up, and counts the older ones, never parsed, as
+  ``backlog_skipped``: the loop gets the newest frame, not a stale queue worked through over
+  many ticks. ZeroMQ's queue (``RCVHWM``, 1000 messages) bounds what can wait.
 """
 
 from __future__ import annotations
@@ -82,6 +85,7 @@ class ZmqSource(Source):
         self.hard_cap_bytes = max(HARD_CAP_FACTOR * max_bytes, 1 << 20)
         self.malformed = dict.fromkeys(MALFORMED_REASONS, 0)
         self.reconnects = 0
+        self.backlog_skipped = 0
         self.last_error = ""
         self._order: dict[tuple[str, ...], NDArray[np.int64]] = {}
         self._socket: Any = None
@@ -184,21 +188,57 @@ class ZmqSource(Source):
         self._last_poll = start
         self._reconnect_if_dropped()
         newest: Frame | None = None
+        out_of_time = False
         for _ in range(MAX_MESSAGES_PER_POLL):
             try:
                 data = self._socket.recv(zmq.NOBLOCK, copy=True)
             except zmq.Again:
                 break
-            frame = self._frame(data)
-            if frame is not None:
-                if newest is not None:
-                    self.dropped += 1
-                newest = frame
+            newest = self._newer(newest, self._frame(data))
             if time.perf_counter() - start >= budget:
+                out_of_time = True
                 break
+        if out_of_time:
+            newest = self._newer(newest, self._skip_backlog(start + 2 * budget))
         if newest is not None:
             self.frames += 1
         return newest
+
+    def _newer(self, newest: Frame | None, frame: Frame | None) -> Frame | None:
+        """``frame`` if there is one (counting the one it supersedes as dropped), else
+        ``newest``."""
+        if frame is None:
+            return newest
+        if newest is not None:
+            self.dropped += 1
+        return frame
+
+    def _skip_backlog(self, deadline: float) -> Frame | None:
+        """The poll ran out of time with messages still waiting (a flood, or a loop that was
+        held up): take every waiting message without copying it, parse them newest first
+        until a valid frame turns up or ``deadline`` (``perf_counter``) passes, and count
+        the older ones, never parsed, as ``backlog_skipped``: the loop gets the newest frame
+        now instead of working through a stale queue over many ticks."""
+        waiting = []
+        for _ in range(MAX_MESSAGES_PER_POLL):
+            try:
+                waiting.append(self._socket.recv(zmq.NOBLOCK, copy=False))
+            except zmq.Again:
+                break
+        found: Frame | None = None
+        parsed = 0
+        for message in reversed(waiting):
+            if time.perf_counter() >= deadline:
+                break
+            parsed += 1
+            if len(message.buffer) > self.max_bytes:
+                self.malformed["oversized"] += 1
+                continue
+            found = self._frame(message.bytes)
+            if found is not None:
+                break
+        self.backlog_skipped += len(waiting) - parsed
+        return found
 
     def _close_monitor(self, socket: Any) -> None:
         if self._monitor is not None:
@@ -218,4 +258,5 @@ class ZmqSource(Source):
         out.update({f"malformed_{k}": v for k, v in self.malformed.items()})
         out["malformed"] = sum(self.malformed.values())
         out["reconnects"] = self.reconnects
+        out["backlog_skipped"] = self.backlog_skipped
         return out
