@@ -470,6 +470,8 @@ def analyse_source(
         work.tip_local.append(local)
         work.from_geometry.append(geometric)
     _fold_linkages(work)
+    if len(work.tip_bodies) == 1:
+        _add_fixed_jaw(work)
     n_fingers = len(work.tip_bodies)
     scores = _opposition(work, rng)
     thumb = int(np.argmin(scores)) if n_fingers > 1 else 0
@@ -524,13 +526,45 @@ def _bases(work: _Work) -> FloatArray:
     fk.set(work.q)
     R = fk.data.xmat[work.palm_body].reshape(3, 3)
     p = fk.data.xpos[work.palm_body]
-    return np.array([(fk.data.xanchor[fk.jid[joints[0]]] - p) @ R for joints in work.finger_joints])
+    return np.array(
+        [
+            (fk.data.xanchor[fk.jid[joints[0]]] - p) @ R if joints else tip
+            for joints, tip in zip(work.finger_joints, work.tips(work.q))
+        ]
+    )
+
+
+def _add_fixed_jaw(work: _Work) -> None:
+    """A hand with one moving finger that closes against a fixed jaw of its palm (a one-jaw
+    gripper): the cap of the palm's geometry farthest along the finger becomes a fingertip
+    without joints, when it reaches at least half as far as the finger's tip."""
+    fk = work.fk
+    fk.set(work.q)
+    moving = {int(fk.model.jnt_bodyid[fk.jid[j]]) for j in work.finger_joints[0]}
+    bodies = _rigid_set(fk.model, work.palm_body, moving)
+    R = fk.data.xmat[work.palm_body].reshape(3, 3)
+    p = fk.data.xpos[work.palm_body]
+    points = (fk.geometry_points(bodies) - p) @ R
+    if points.shape[0] == 0:
+        return
+    tip = work.tips(work.q)[0]
+    base = _bases(work)[0]
+    direction = _unit(tip - base)
+    along = points @ direction
+    cap = points[along >= along.max() - CAP].mean(axis=0)
+    if float(np.linalg.norm(cap)) < 0.5 * float(np.linalg.norm(tip)):
+        return
+    work.finger_joints.append([])
+    work.tip_bodies.append(work.palm_body)
+    work.tip_local.append(cap)
+    work.from_geometry.append(True)
 
 
 def _fold_linkages(work: _Work) -> None:
-    """Drop leaves that are linkage bars or passive stubs: a chain driven only by joints that
-    also drive a longer finger, whose tip reaches less than half as far from the palm, or moves
-    the same way as that finger's tip and stays within its own length of it (at the
+    """Drop leaves that are linkage bars or passive stubs: any leaf reaching less than 0.35 as
+    far from the palm as the longest finger (a motor or sensor link), and a chain driven only
+    by joints that also drive a longer finger, whose tip reaches less than half as far, or
+    moves the same way as that finger's tip and stays within its own length of it (at the
     reference and at both ends of the ranges)."""
     fk = work.fk
     tips = work.tips(work.q)
@@ -549,7 +583,8 @@ def _fold_linkages(work: _Work) -> None:
         return same_way and apart < near
 
     for f in (int(i) for i in np.argsort(-reach)):
-        folded = any(
+        stub = bool(keep) and reach[f] < 0.35 * reach[keep[0]]  # a motor or sensor link
+        folded = stub or any(
             drivers[f] <= drivers[k] and (reach[f] < 0.5 * reach[k] or follows(f, k)) for k in keep
         )
         if not folded:
@@ -594,7 +629,9 @@ def _palm_frame(
     fingers = others if len(others) >= 2 else list(range(len(tips)))
     pointing = _unit(np.mean(tips[fingers] - bases[fingers], axis=0))
     fk.set(work.q)
-    finger_bodies = {int(fk.model.jnt_bodyid[fk.jid[joints[0]]]) for joints in work.finger_joints}
+    finger_bodies = {
+        int(fk.model.jnt_bodyid[fk.jid[joints[0]]]) for joints in work.finger_joints if joints
+    }
     palm_bodies = _rigid_set(fk.model, work.palm_body, finger_bodies)
     R = fk.data.xmat[work.palm_body].reshape(3, 3)
     p = fk.data.xpos[work.palm_body]

@@ -392,7 +392,9 @@ def _check_numbers(robot: ET.Element, where: str) -> None:
                 label = f"{where}: joint {name!r} <{child.tag}>"
                 found[str(child.tag)] = _check_element(child, table, label)
         axis = found.get("axis", {}).get("xyz")
-        if axis is not None and math.hypot(*axis) < 1e-9:
+        moves = joint.get("type") in MOVING_TYPES
+        # a fixed joint's axis means nothing (URDF parsers ignore it; so101.urdf has 0 0 0)
+        if moves and axis is not None and math.hypot(*axis) < 1e-9:
             raise DescriptorError(
                 f"{where}: joint {name!r} <axis>: xyz={joint.find('axis').get('xyz')!r} "  # type: ignore[union-attr]
                 "has no direction; accepted: a non-zero vector"

@@ -205,3 +205,38 @@ def test_add_mirror_of_from_the_cli(tmp_path: Path, capsys: pytest.CaptureFixtur
     code = main(["add", "--mirror-of", "nope", "--name", "x", "--registry", registry])
     assert code == 2 and "unknown hand 'nope'" in capsys.readouterr().err
     assert not (tmp_path / "reg" / "x.toml").exists()
+
+
+def test_a_one_jaw_gripper_closes_against_its_fixed_jaw() -> None:
+    """SO-101: one moving jaw; the palm's own jaw becomes the opposing fingertip, so the
+    aperture (and the tag's sign) is measured, and a fixed joint's empty axis is ignored."""
+    from retarget.model.descriptor import parse_descriptor
+    from retarget.model.urdf_tree import process_urdf
+
+    descriptor = parse_descriptor(
+        {
+            "name": "jaw",
+            "urdf": _erd("so_arm_description/urdf/so101.urdf"),
+            "root_link": "gripper_link",
+        }
+    )
+    analysis = analyse_source(process_urdf(descriptor), "jaw")
+    assert [f.name for f in analysis.fingers] == ["thumb", "index"]
+    assert analysis.fingers[1].joints == () and analysis.fingers[1].tip_link == "gripper_link"
+    finding = analysis.finding("gripper")
+    assert finding.tag == "size" and finding.aperture_change_mm > 5.0
+
+
+def test_motor_links_are_not_fingers() -> None:
+    from retarget.model.descriptor import parse_descriptor
+    from retarget.model.urdf_tree import process_urdf
+
+    descriptor = parse_descriptor(
+        {
+            "name": "t",
+            "urdf": _erd("tiago_description/robots/tiago.urdf"),
+            "root_link": "hand_palm_link",
+        }
+    )
+    analysis = analyse_source(process_urdf(descriptor), "t")
+    assert [f.name for f in analysis.fingers] == ["thumb", "index", "middle", "ring", "pinkie"]
