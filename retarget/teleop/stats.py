@@ -222,6 +222,16 @@ class LoopStats:
                 if k.startswith("malformed_") and v
             )
             lines.append(f"malformed network messages dropped: {malformed} ({reasons})")
+        network = [
+            f"{what} {self.source[key]}"
+            for key, what in (
+                ("reconnects", "reconnects after a dropped connection"),
+                ("backlog_skipped", "messages skipped unparsed in a backlog"),
+            )
+            if self.source.get(key)
+        ]
+        if network:
+            lines.append("network: " + ", ".join(network))
         if self.source_errors:
             lines.append(
                 "source failures: "
