@@ -37,6 +37,7 @@ import re
 import sys
 import tempfile
 import threading
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 from types import TracebackType
@@ -395,9 +396,11 @@ class NativeOutput:
     writes to the process's standard error, at the file-descriptor level.
 
     File descriptor 2 is pointed at a temporary file on entry and restored on exit (also when
-    the block raises); the text is in :attr:`text` after the block, and :meth:`summary`
-    shortens it for an error line. Blocks of all threads take one lock, so two captures never
-    interleave; anything else the process writes to fd 2 meanwhile lands in the capture too.
+    the block raises); Python warnings raised in the block (MuJoCo's bindings turn some of
+    MuJoCo's warnings into ``UserWarning``) are taken too. The text is in :attr:`text` after
+    the block, and :meth:`summary` shortens it for an error line. Blocks of all threads take
+    one lock, so two captures never interleave; anything else the process writes to fd 2
+    meanwhile lands in the capture too.
     When the block succeeds and ``note`` is given, what was captured is printed afterwards as
     one line ``note: NOTE: ...`` on ``sys.stderr`` (a library's warning is shown, shortened,
     instead of its raw lines); with ``note=None`` it is dropped. Where fd 2 cannot be
@@ -409,9 +412,14 @@ class NativeOutput:
         self.text = ""
         self._saved: int | None = None
         self._file: IO[bytes] | None = None
+        self._warnings: warnings.catch_warnings[list[warnings.WarningMessage]] | None = None
+        self._caught: list[warnings.WarningMessage] = []
 
     def __enter__(self) -> NativeOutput:
         _NATIVE_LOCK.acquire()
+        self._warnings = warnings.catch_warnings(record=True)
+        self._caught = self._warnings.__enter__()
+        warnings.simplefilter("always")
         try:
             sys.stderr.flush()
             self._file = tempfile.TemporaryFile(prefix="retarget-native-")
@@ -422,6 +430,9 @@ class NativeOutput:
         return self
 
     def _restore(self) -> None:
+        if self._warnings is not None:
+            self._warnings.__exit__(None, None, None)
+            self._warnings = None
         if self._saved is not None:
             os.dup2(self._saved, 2)
             os.close(self._saved)
@@ -433,6 +444,10 @@ class NativeOutput:
             finally:
                 self._file.close()
                 self._file = None
+        if self._caught:
+            lines = [str(w.message) for w in self._caught]
+            self.text = "\n".join([self.text.rstrip("\n"), *lines]).lstrip("\n") + "\n"
+            self._caught = []
 
     def __exit__(
         self,
