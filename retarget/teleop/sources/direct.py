@@ -22,6 +22,9 @@ from retarget.teleop.sources.keys import KeyInput, TerminalKeys
 if TYPE_CHECKING:
     from retarget.model.hand import Hand
 
+#: the most bytes one poll of a gamepad reads (512 joystick events of 8 bytes)
+MAX_GAMEPAD_BYTES = 4096
+
 
 class SubspaceSource(Source):
     """Base of the direct 3-axis sources: holds the subspace point ``t`` (spread, size,
@@ -105,7 +108,8 @@ class KeyboardSource(SubspaceSource):
 class GamepadSource(SubspaceSource):
     """Spread, size and curl driven by the first three axes of a Linux joystick device
     (``/dev/input/js0``): each axis sets its velocity, ``speed`` [subspace units / s] at full
-    deflection; button 0 returns to the origin, button 1 ends the session."""
+    deflection; button 0 returns to the origin, button 1 ends the session. One poll reads at
+    most :data:`MAX_GAMEPAD_BYTES` (the rest waits for the next poll)."""
 
     name = "gamepad"
     _EVENT = struct.Struct("<IhBB")
@@ -129,13 +133,15 @@ class GamepadSource(SubspaceSource):
 
     def poll(self, now: float) -> Frame | None:
         assert self._fd is not None
-        while True:
+        taken = 0
+        while taken < MAX_GAMEPAD_BYTES:  # a device that never runs dry cannot hold a poll
             try:
-                data = os.read(self._fd, self._EVENT.size * 32)
+                data = os.read(self._fd, min(self._EVENT.size * 32, MAX_GAMEPAD_BYTES - taken))
             except BlockingIOError:
                 break
             if not data:
                 break
+            taken += len(data)
             for k in range(0, len(data) - self._EVENT.size + 1, self._EVENT.size):
                 _, value, kind, number = self._EVENT.unpack_from(data, k)
                 kind &= 0x7F  # drop the "initial state" flag

@@ -13,6 +13,9 @@ import sys
 from collections.abc import Iterable
 from typing import Any, Protocol
 
+#: the most bytes one read of the terminal takes
+MAX_KEY_BYTES = 1024
+
 
 class KeyInput(Protocol):
     """Characters typed since the last call (never blocks)."""
@@ -50,11 +53,15 @@ class TerminalKeys:
             tty.setcbreak(self.fd)
 
     def read(self) -> str:
+        """What was typed since the last read, at most :data:`MAX_KEY_BYTES` (an endless
+        stdin, ``yes | retarget teleop --source keyboard``, cannot hold a poll)."""
         out = []
-        while select.select([self.fd], [], [], 0)[0]:
-            chunk = os.read(self.fd, 64)
+        taken = 0
+        while taken < MAX_KEY_BYTES and select.select([self.fd], [], [], 0)[0]:
+            chunk = os.read(self.fd, min(64, MAX_KEY_BYTES - taken))
             if not chunk:
                 break
+            taken += len(chunk)
             out.append(chunk.decode("utf-8", errors="ignore"))
         return "".join(out)
 
