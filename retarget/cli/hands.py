@@ -136,6 +136,7 @@ def run_show(args: argparse.Namespace) -> int:
 
 def run_import_xml(args: argparse.Namespace) -> int:
     """Import an XML hand model."""
+    notes: list[str] = []
     path = import_xml(
         args.xml,
         urdf=args.urdf,
@@ -143,9 +144,14 @@ def run_import_xml(args: argparse.Namespace) -> int:
         degrees=args.degrees,
         registry=args.registry,
         force=args.force,
+        notes=notes,
     )
-
+    for note in notes:
+        print(f"warning: {note}", file=sys.stderr)
     hand = load_hand(path.stem, [path.parent, *(args.registry or [])])
-    print(f"imported hand {hand.name!r} ({hand.n} joints; {hand.tags_summary()}): {path}")
+    explicit = " (A from the file: joints on several axes)" if hand.descriptor.projection else ""
+    print(
+        f"imported hand {hand.name!r} ({hand.n} joints; {hand.tags_summary()}){explicit}: {path}"
+    )
     print("  delta: " + ", ".join(f"{a} {d:.6g}" for a, d in zip(AXES, np.asarray(hand.delta))))
     return 0

@@ -52,6 +52,7 @@ _TOP_KEYS = (
     "velocity_limits",
     "mirror_of",
     "mirrored",
+    "projection",
 )
 #: the fields a ``mirror_of`` descriptor may give itself (everything else comes from the hand
 #: it mirrors)
@@ -125,6 +126,7 @@ class HandDescriptor:
     source: Path | None = None
     mirror_of: str | None = None
     mirrored: bool = False
+    projection: Mapping[str, tuple[float, float, float]] = field(default_factory=dict)
 
     @property
     def folder(self) -> Path:
@@ -314,6 +316,18 @@ def parse_descriptor(data: Mapping[str, Any], source: Path | None = None) -> Han
     for joint, value in velocity.items():
         if value <= 0:
             raise _fail(hand, f"velocity_limits.{joint}", f"must be > 0, got {value}")
+    projection = {
+        joint: _triple(hand, f"projection.{joint}", value)
+        for joint, value in _table(hand, "projection", data.get("projection", {})).items()
+    }
+    for joint in projection:
+        if joint not in joints:
+            raise _fail(
+                hand,
+                f"projection.{joint}",
+                "a joint with explicit weights must also be listed in [joints] (its tag names "
+                "the weights' largest axis)",
+            )
     root = data.get("root_link")
     frozen = MappingProxyType  # cached hands share descriptors: hand out read-only tables
     return HandDescriptor(
@@ -333,6 +347,7 @@ def parse_descriptor(data: Mapping[str, Any], source: Path | None = None) -> Han
         velocity_limits=frozen(velocity),
         source=source,
         mirrored=mirrored,
+        projection=frozen(projection),
     )
 
 
@@ -441,6 +456,11 @@ def descriptor_to_toml(descriptor: HandDescriptor) -> str:
             f"xyz = {_toml_value(list(descriptor.mount.xyz))}",
             f"rpy = {_toml_value(list(descriptor.mount.rpy))}",
         ]
+    if descriptor.projection:
+        lines += [
+            "",
+            "[projection]   # explicit A rows (spread, size, curl), normalised per axis",
+        ] + [f"{_toml_key(j)} = {_toml_value(list(v))}" for j, v in descriptor.projection.items()]
     if descriptor.velocity_limits:
         lines += ["", "[velocity_limits]"] + [
             f"{_toml_key(j)} = {_toml_value(v)}" for j, v in descriptor.velocity_limits.items()

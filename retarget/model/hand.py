@@ -39,6 +39,7 @@ from retarget.model.subspace import (
     delta_from_poses,
     parse_tag,
     projection_matrix,
+    weighted_projection_matrix,
 )
 from retarget.model.urdf_tree import UrdfSource, process_urdf
 
@@ -144,7 +145,19 @@ class Hand:
                 f"hand {descriptor.name!r}: field 'urdf': joints without finite limits: {bad}"
             )
         self.tags: tuple[str, ...] = tuple(descriptor.joints[n] for n in self.joint_names)
-        self.projection = readonly(projection_matrix(self.tags))
+        if descriptor.projection:
+            # explicit weights (the authors' XML files give A itself); other joints by tag
+            weights = projection_matrix(self.tags) * 0.0
+            for i, (joint, tag) in enumerate(zip(self.joint_names, self.tags)):
+                if joint in descriptor.projection:
+                    weights[i] = descriptor.projection[joint]
+                else:
+                    axis, sign = parse_tag(tag)
+                    if axis is not None:
+                        weights[i, axis] = sign
+            self.projection = readonly(weighted_projection_matrix(weights))
+        else:
+            self.projection = readonly(projection_matrix(self.tags))
         descriptor_origin = self._origin_from_descriptor()
         self.calibration = calibration
         if calibration is not None:

@@ -64,6 +64,27 @@ def projection_matrix(tags: Sequence[str]) -> FloatArray:
     return matrix
 
 
+def weighted_projection_matrix(weights: ArrayLike) -> FloatArray:
+    """``A`` (N, 3) from explicit per-joint weights (N, 3) (a model that gives A itself, such
+    as the authors' XML files, where a joint may weigh on several axes): each column is
+    normalised to unit length like :func:`projection_matrix`; an all-zero column stays zero."""
+    matrix = np.array(weights, dtype=float).reshape(-1, 3)
+    norms = np.linalg.norm(matrix, axis=0)
+    used = norms > 0
+    matrix[:, used] /= norms[used]
+    return matrix
+
+
+def dominant_tag(weights: ArrayLike) -> str:
+    """The tag naming a joint's largest-magnitude weight (spread, size, curl), signed; ``none``
+    for an all-zero row (for listing a hand given by explicit weights)."""
+    row = np.asarray(weights, dtype=float).reshape(3)
+    if not np.any(row):
+        return "none"
+    axis = int(np.argmax(np.abs(row)))
+    return ("-" if row[axis] < 0 else "") + AXES[axis]
+
+
 def _reciprocal_or_zero(values: FloatArray) -> FloatArray:
     """Element-wise 1/x, with 0 where x is 0 (the paper's rule for delta and delta_star)."""
     out = np.zeros_like(values, dtype=float)

@@ -7,7 +7,10 @@ lists the non-zero signed entries by joint index K; ``Origin``, ``Joint_Maxima``
 be degrees or radians (the file does not say: pass ``degrees=True`` to convert).
 
 The signs of the entries become joint tags (their magnitudes are re-normalised by
-:func:`retarget.model.subspace.projection_matrix`). With a URDF, joint names, limits and kinematics
+:func:`retarget.model.subspace.projection_matrix`); a file that puts a joint in several
+dimensions gives A itself, written as the descriptor's ``[projection]`` (each column normalised
+like the tags'). An origin at most 0.01 rad outside its limits is moved onto the limit (with a
+note); values beyond 2 pi without ``degrees`` are refused as degrees. With a URDF, joint names, limits and kinematics
 come from it; without one, a joints-only URDF (every joint a revolute joint on one base link,
 no geometry) is generated from the XML's limits as a serial chain (keeping the joint order), so the hand can be mapped but has no frames.
 """
@@ -36,7 +39,7 @@ from retarget.model.descriptor import HandDescriptor, descriptor_to_toml, parse_
 from retarget.model.hand import Hand
 from retarget.model.registry import RegistryArg, descriptor_paths, writable_folder
 from retarget.model.resources import portable_reference
-from retarget.model.subspace import AXES
+from retarget.model.subspace import AXES, dominant_tag
 from retarget.model.urdf_tree import process_urdf
 
 _DIMENSIONS = {"Spread_Dimension": "spread", "Size_Dimension": "size", "Curl_Dimension": "curl"}
@@ -164,23 +167,69 @@ def parse_xml(path: str | Path) -> XmlHand:
 
 
 def tags_from_xml(hand: XmlHand, source: str) -> list[str]:
-    """One tag per joint from the signs of the dimension entries (winner-take-all)."""
-    tags = []
-    for k in range(hand.n):
-        found = [
-            (axis, values[k]) for axis, values in hand.entries.items() if values.get(k, 0.0) != 0.0
-        ]
-        if len(found) > 1:
-            raise XmlImportError(
-                f"{source}: joint {k} has entries in {' and '.join(a for a, _ in found)}; "
-                "winner-take-all allows one dimension per joint"
-            )
-        if not found:
-            tags.append("none")
-        else:
-            axis, value = found[0]
-            tags.append(("-" if value < 0 else "") + axis)
-    return tags
+    """One tag per joint: the sign and axis of its entry, or of its largest entry when the file
+    puts a joint in several dimensions (then :func:`weights_from_xml` carries A itself)."""
+    del source
+    return [dominant_tag(row) for row in weights_from_xml(hand)]
+
+
+def weights_from_xml(hand: XmlHand) -> list[tuple[float, float, float]]:
+    """Each joint's entries in spread, size and curl as written in the file (0 where absent)."""
+    return [
+        (
+            hand.entries["spread"].get(k, 0.0),
+            hand.entries["size"].get(k, 0.0),
+            hand.entries["curl"].get(k, 0.0),
+        )
+        for k in range(hand.n)
+    ]
+
+
+def shared_joints(hand: XmlHand) -> list[int]:
+    """Joints the file puts in more than one dimension."""
+    return [k for k, row in enumerate(weights_from_xml(hand)) if sum(v != 0.0 for v in row) > 1]
+
+
+#: an origin this far outside its joint's limits [rad] is moved inside with a note (rounding
+#: in the published files); farther is an error
+ORIGIN_TOLERANCE = 0.01
+
+
+def _check_units(model: XmlHand, source: str, degrees: bool) -> None:
+    """Values only degrees can explain (beyond 2 pi) without ``degrees`` are an error."""
+    if degrees:
+        return
+    values = [*model.maxima.values(), *model.minima.values(), *model.origin.values()]
+    largest = max((abs(v) for v in values), default=0.0)
+    if largest > 2 * math.pi + 1e-9:
+        raise XmlImportError(
+            f"{source}: joint values reach {largest:.6g}, beyond 2 pi: as radians that is more "
+            "than a full turn; these look like degrees: pass --degrees (degrees=True)"
+        )
+
+
+def _origin_inside(
+    origin: dict[int, float],
+    lower: dict[int, float],
+    upper: dict[int, float],
+    joints: list[str],
+    notes: list[str] | None,
+) -> dict[int, float]:
+    """The origin with values within ORIGIN_TOLERANCE outside the limits moved onto them."""
+    out = dict(origin)
+    for k, value in origin.items():
+        if k not in lower or k not in upper:
+            continue
+        inside = min(max(value, lower[k]), upper[k])
+        miss = abs(value - inside)
+        if 0.0 < miss <= ORIGIN_TOLERANCE:
+            out[k] = inside
+            if notes is not None:
+                notes.append(
+                    f"origin of joint {joints[k]!r} ({value:.6g} rad) lies {miss:.3g} rad outside "
+                    f"its limits [{lower[k]:.6g}, {upper[k]:.6g}]: moved onto the limit"
+                )
+    return out
 
 
 def _safe_name(text: str) -> str:
@@ -217,11 +266,14 @@ def import_xml(
     degrees: bool = False,
     registry: RegistryArg = None,
     force: bool = False,
+    notes: list[str] | None = None,
 ) -> Path:
     """Write a descriptor (and, without ``urdf``, a joints-only URDF) for an XML hand model
-    into a user registry folder; returns the descriptor's path."""
+    into a user registry folder; returns the descriptor's path. What was adjusted (an origin
+    moved onto a limit) is appended to ``notes``."""
     source = label_of(xml)
     model = parse_xml(xml)
+    _check_units(model, source, degrees)
     hand_name = _safe_name(name or model.name)
     existing = descriptor_paths(registry, allow_missing=True)
     if hand_name in existing and not force:
@@ -282,7 +334,15 @@ def import_xml(
         raise XmlImportError(
             f"{source}: Joint_Names names joints twice: {shorten(', '.join(dupes), 200)}"
         )
-    data = {
+    scaled = {k: v * scale for k, v in model.origin.items()}
+    origin = _origin_inside(
+        scaled,
+        {k: v * scale for k, v in model.minima.items()},
+        {k: v * scale for k, v in model.maxima.items()},
+        joints,
+        notes,
+    )
+    data: dict[str, object] = {
         "name": hand_name,
         "description": f"imported from {shorten(Path(xml).name, 100)}"
         + (" (joints only, limits from the XML)" if urdf is None else ""),
@@ -290,9 +350,13 @@ def import_xml(
         "urdf": f"{hand_name}.urdf" if urdf_text is not None else portable_reference(urdf_path),
         "side": "none",
         "joints": dict(zip(joints, tags)),
-        "origin": {joints[k]: v * scale for k, v in model.origin.items()},
+        "origin": {joints[k]: v for k, v in origin.items()},
         "delta": {"from": "limits"},
     }
+    if shared_joints(model):  # the file's A itself: a joint weighs on several axes
+        data["projection"] = {
+            joints[k]: list(row) for k, row in enumerate(weights_from_xml(model)) if any(row)
+        }
     path = folder / f"{hand_name}.toml"
     # Validate against the URDF in a scratch folder first, so a failed import (even with
     # --force) leaves an existing hand of that name untouched.
@@ -310,4 +374,4 @@ def import_xml(
     return path
 
 
-__all__ = ["AXES", "XmlHand", "import_xml", "parse_xml", "tags_from_xml"]
+__all__ = ["AXES", "XmlHand", "import_xml", "parse_xml", "tags_from_xml", "weights_from_xml"]

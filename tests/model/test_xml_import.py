@@ -10,7 +10,7 @@ import pytest
 
 import retarget
 from retarget.cli.main import main
-from retarget.errors import XmlImportError
+from retarget.errors import DescriptorError, XmlImportError
 from retarget.model.resources import urdf_dir
 from retarget.model.xml_import import import_xml
 
@@ -89,9 +89,10 @@ def test_import_with_a_urdf(tmp_path: Path, capsys: pytest.CaptureFixture[str]) 
         ("<hand Name='x' Dimensions='two'/>", r"Dimensions=...> must be the number of joints"),
         ("<robot/>", r"root element is <robot>, expected <hand>"),
         (
-            "<hand Name='x' Dimensions='2'><Spread_Dimension><DimVals d0='1'/></Spread_Dimension>"
-            "<Size_Dimension><DimVals d0='1'/></Size_Dimension></hand>",
-            r"joint 0 has entries in spread and size; winner-take-all allows one",
+            "<hand Name='x' Dimensions='1'><Spread_Dimension><DimVals d0='1'/></Spread_Dimension>"
+            "<Joint_Maxima><DimVals d0='90'/></Joint_Maxima>"
+            "<Joint_Minima><DimVals d0='0'/></Joint_Minima></hand>",
+            r"joint values reach 90, beyond 2 pi: .* these look like degrees: pass --degrees",
         ),
         (
             "<hand Name='x' Dimensions='2'><Spread_Dimension><DimVals d0='1'/></Spread_Dimension></hand>",
@@ -110,3 +111,52 @@ def test_malformed_xml(
     assert main(["import-xml", str(path), "--registry", str(tmp_path / "reg")]) == 2
     assert "retarget import-xml: error:" in capsys.readouterr().err
     assert not list((tmp_path / "reg").glob("*.toml")) if (tmp_path / "reg").exists() else True
+
+
+SHARED_XML = """<hand Name="shared" Dimensions="3">
+  <Spread_Dimension><DimVals d0="0.8" d1="0.6"/></Spread_Dimension>
+  <Size_Dimension><DimVals d0="-0.5" d2="-1"/></Size_Dimension>
+  <Curl_Dimension><DimVals d2="1"/></Curl_Dimension>
+  <Origin><DimVals d0="0" d1="-0.004" d2="0.2"/></Origin>
+  <Joint_Maxima><DimVals d0="1" d1="1" d2="1.5"/></Joint_Maxima>
+  <Joint_Minima><DimVals d0="-1" d1="0" d2="0"/></Joint_Minima>
+</hand>
+"""
+
+
+def test_a_joint_on_several_axes_keeps_the_files_matrix(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The file gives A itself: joint 0 weighs on spread and size, joint 2 on size and curl;
+    each column is normalised as the tags' are, and the tag names the largest weight."""
+    xml = tmp_path / "shared.xml"
+    xml.write_text(SHARED_XML)
+    registry = tmp_path / "reg"
+    assert main(["import-xml", str(xml), "--registry", str(registry)]) == 0
+    captured = capsys.readouterr()
+    assert "A from the file" in captured.out
+    # the origin 0.004 rad below its limit is moved onto it, with a warning naming the joint
+    assert "origin of joint 'j1' (-0.004 rad) lies 0.004 rad outside its limits" in captured.err
+    hand = retarget.load_hand("shared", registry)
+    weights = np.array([[0.8, -0.5, 0.0], [0.6, 0.0, 0.0], [0.0, -1.0, 1.0]])
+    np.testing.assert_allclose(hand.projection, weights / np.linalg.norm(weights, axis=0))
+    assert hand.tags == ("spread", "spread", "-size")
+    assert hand.origin[1] == 0.0
+    out = retarget.mapping("human", hand)(retarget.load_hand("human").origin)
+    assert out.shape == (3,) and np.all(np.isfinite(out))
+
+
+def test_an_origin_far_outside_its_limits_is_still_an_error(tmp_path: Path) -> None:
+    xml = tmp_path / "far.xml"
+    xml.write_text(SHARED_XML.replace('d1="-0.004"', 'd1="-0.3"'))
+    with pytest.raises(DescriptorError, match=r"origin.j1.*outside the joint limits"):
+        import_xml(xml, registry=tmp_path / "reg")
+
+
+def test_the_shipped_example_imports(tmp_path: Path) -> None:
+    from retarget.io.bundled import data_dir
+
+    example = data_dir() / "xml_hand_example.xml"
+    path = import_xml(example, degrees=True, registry=tmp_path / "reg")
+    hand = retarget.load_hand(path.stem, tmp_path / "reg")
+    assert hand.n == 4 and hand.descriptor.projection
