@@ -30,14 +30,14 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
-from retarget.errors import CalibrationError
+from retarget.errors import CalibrationError, RetargetError
 from retarget.io.recording import Recording, write_recording
 from retarget.model.calibration import POSE_NAMES, Calibration, calibrate, save_calibration
 from retarget.teleop.safety import InputGuard
 
 if TYPE_CHECKING:
     from retarget.model.hand import Hand
-    from retarget.teleop.sources.base import Source
+    from retarget.teleop.sources.base import Frame, Source
 
 FloatArray = NDArray[np.float64]
 #: the longest countdown before a pose window and the longest window [s]
@@ -62,6 +62,20 @@ class PoseCapture:
     frames: int
     rejected: int
     spread: float
+
+
+def _poll(source: Source, now: float) -> Frame | None:
+    """Poll ``source``; an unexpected exception from it becomes one
+    :class:`~retarget.errors.CalibrationError` naming the source (nothing is written)."""
+    try:
+        return source.poll(now)
+    except RetargetError:
+        raise
+    except Exception as exc:  # a source's failure ends the calibration with one line
+        text = " ".join(f"{type(exc).__name__}: {exc}".split())[:300]
+        raise CalibrationError(
+            f"guided calibration: the {source.name} source failed ({text}); check it and try again"
+        ) from None
 
 
 def capture_poses(
@@ -107,14 +121,14 @@ def capture_poses(
                 prompt(f"  {remaining} ...")
                 end = clock() + 1.0
                 while clock() < end:
-                    source.poll(wall())  # keep the stream drained while the operator moves
+                    _poll(source, wall())  # keep the stream drained while the operator moves
                     sleep(min(1.0 / rate, max(0.0, end - clock())))
             prompt(f"  hold still: recording {window:g} s")
             rows: list[FloatArray] = []
             before = guard.rejected_total
             end = clock() + window
             while clock() < end:
-                frame = source.poll(wall())
+                frame = _poll(source, wall())
                 if frame is not None:
                     q = guard.check(frame.q)
                     if q is not None:
