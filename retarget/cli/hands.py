@@ -15,6 +15,7 @@ else:  # pragma: no cover
 import numpy as np
 
 from retarget.cli.common import add_command, format_table
+from retarget.mappings.factory import mapping
 from retarget.model.registry import list_hands, load_hand
 from retarget.model.subspace import AXES
 from retarget.model.xml_import import import_xml
@@ -30,6 +31,22 @@ def register(subparsers: Any) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object instead")
     p.add_argument("--calibration", metavar="FILE", help="an operator calibration for this hand")
     p.set_defaults(run=run_show)
+
+    p = add_command(
+        subparsers,
+        "show-table",
+        "show the joint-mapping table a pair uses, and where from",
+        description=(
+            "The table the joint method uses for MASTER -> SLAVE: a hand-written "
+            "MASTER__SLAVE.toml from the registry folders' joint_maps/ (or --table), else one "
+            "generated from the joints' roles (the identity for the same joints). Each row: "
+            "slave joint = sign * scale * master joint + offset."
+        ),
+    )
+    p.add_argument("master", help="the master hand")
+    p.add_argument("slave", help="the slave hand")
+    p.add_argument("--table", metavar="PATH", help="a table file instead of the lookup")
+    p.set_defaults(run=run_show_table)
 
     p = add_command(
         subparsers,
@@ -134,6 +151,28 @@ def run_show(args: argparse.Namespace) -> int:
     return 0
 
 
+def run_show_table(args: argparse.Namespace) -> int:
+    """Print the joint table of a pair and where it came from."""
+    options = {"table_registry": args.registry}
+    if args.table is not None:
+        options["table"] = args.table
+    m = mapping(args.master, args.slave, method="joint", registry=args.registry, **options)
+    table = m.table  # type: ignore[attr-defined]
+    where = str(table.source) if table.source is not None else "generated (no table file)"
+    print(f"{m.master.name} -> {m.slave.name}: {where}")
+    if table.description:
+        print(f"  {table.description}")
+    rows = [
+        [e.slave, e.master, f"{e.sign:+g}", f"{e.scale:.4g}", f"{e.offset:+.4f}"]
+        for e in table.entries
+    ]
+    print(format_table(rows, ["slave joint", "master joint", "sign", "scale", "offset"]))
+    left = [j for j in m.slave.joint_names if j not in {e.slave for e in table.entries}]
+    if left:
+        print(f"  held at the slave's origin: {', '.join(left)}")
+    return 0
+
+
 def run_import_xml(args: argparse.Namespace) -> int:
     """Import an XML hand model."""
     notes: list[str] = []
@@ -150,8 +189,6 @@ def run_import_xml(args: argparse.Namespace) -> int:
         print(f"warning: {note}", file=sys.stderr)
     hand = load_hand(path.stem, [path.parent, *(args.registry or [])])
     explicit = " (A from the file: joints on several axes)" if hand.descriptor.projection else ""
-    print(
-        f"imported hand {hand.name!r} ({hand.n} joints; {hand.tags_summary()}){explicit}: {path}"
-    )
+    print(f"imported hand {hand.name!r} ({hand.n} joints; {hand.tags_summary()}){explicit}: {path}")
     print("  delta: " + ", ".join(f"{a} {d:.6g}" for a, d in zip(AXES, np.asarray(hand.delta))))
     return 0

@@ -23,6 +23,11 @@ COMMANDS: tuple[tuple[str, str, str], ...] = (
     ("show", "retarget.cli.hands", "show one hand: joints, tags, limits, origin, A, delta"),
     ("add", "retarget.cli.adding", "add a hand from its URDF or MJCF (tags from the kinematics)"),
     ("check", "retarget.cli.adding", "check a hand's descriptor against its kinematics"),
+    (
+        "show-table",
+        "retarget.cli.hands",
+        "show the joint-mapping table a pair uses, and where from",
+    ),
     ("import-xml", "retarget.cli.hands", "import a hand model in the paper authors' XML format"),
     ("map", "retarget.cli.map", "map a recording from a master hand onto a slave hand"),
     ("calibrate", "retarget.cli.calibrate", "operator calibration from the five poses"),

@@ -10,11 +10,12 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from retarget.mappings.base import FloatArray, Mapping, MappingResult, clamp_counts
+from retarget.mappings.joint_roles import generated_table
 from retarget.mappings.joint_table import (
     JointTable,
     check_table,
-    find_table,
     load_table,
+    locate_table,
     table_folders,
 )
 from retarget.mappings.options import JointOptions, resolve_options
@@ -28,8 +29,8 @@ class JointMapping(Mapping):
     :class:`~retarget.mappings.joint_table.JointTable` or a table file; by default the
     ``MASTER__SLAVE.toml`` table found in the registry folders (see
     :func:`~retarget.mappings.joint_table.table_folders`; ``table_registry`` adds folders
-    searched first). A pair without a table raises :class:`~retarget.errors.MappingError` listing the
-    pairs that have one.
+    searched first); a pair without one gets a table generated from the joints' roles
+    (:mod:`retarget.mappings.joint_roles`: the identity for the same joints).
     """
 
     method = "joint"
@@ -42,7 +43,8 @@ class JointMapping(Mapping):
         table = self.options.table
         if table is None:
             folders = table_folders(self.options.table_registry, (master, slave))
-            table = load_table(find_table(master.name, slave.name, folders))
+            found = locate_table(master.name, slave.name, folders)
+            table = load_table(found) if found is not None else generated_table(master, slave)
         elif not isinstance(table, JointTable):
             table = load_table(table)
         check_table(table, master, slave)

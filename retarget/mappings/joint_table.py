@@ -113,17 +113,26 @@ def table_pairs(folders: Sequence[Path]) -> list[str]:
     return sorted(pairs)
 
 
-def find_table(master: str, slave: str, folders: Sequence[Path]) -> Path:
-    """The table file for ``master -> slave``; :class:`MappingError` lists the pairs that have one."""
+def locate_table(master: str, slave: str, folders: Sequence[Path]) -> Path | None:
+    """The table file for ``master -> slave`` in ``folders`` (first match), or None."""
     name = table_filename(master, slave)
     for folder in folders:
         if (folder / name).is_file():
             return folder / name
+    return None
+
+
+def find_table(master: str, slave: str, folders: Sequence[Path]) -> Path:
+    """The table file for ``master -> slave``; :class:`MappingError` lists the pairs that have one."""
+    name = table_filename(master, slave)
+    found = locate_table(master, slave, folders)
+    if found is not None:
+        return found
     pairs = table_pairs(folders)
     raise MappingError(
         f"no joint-mapping table for {master!r} -> {slave!r} (looked for {name} in "
         f"{', '.join(str(f) for f in folders)}); pairs with a table: "
-        f"{', '.join(pairs) or '(none)'}; write one (see the README, 'Joint mapping') or pass "
+        f"{', '.join(pairs) or '(none)'}; write one (see the README, 'Mapping methods') or pass "
         "table=PATH / --table PATH"
     )
 
