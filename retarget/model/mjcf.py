@@ -53,7 +53,8 @@ What the URDF holds
       couplings are composed so that every follower names an independent leader.
 
 What is refused (:class:`~retarget.errors.DescriptorError`, naming the element)
-    files larger than ``MAX_MODEL_BYTES`` (16 MiB), more than ``MAX_LINKS`` bodies or sites or
+    files larger than ``MAX_MODEL_BYTES`` (16 MiB), ``<include>`` files outside the MJCF's
+    folder and its ROS package or more than ``MAX_INCLUDES`` (100) of them, more than ``MAX_LINKS`` bodies or sites or
     ``MAX_JOINTS`` joints (1,000 each), bodies nested deeper than ``MAX_TREE_DEPTH`` (64), all
     checked before MuJoCo compiles the model (:mod:`retarget.model.resources`); asset files
     (meshes, height fields, skins, textures) outside the MJCF's folder and its ROS package
@@ -254,6 +255,49 @@ class _Urdf:
         return element
 
 
+#: the most ``<include>`` elements an MJCF model (with its included files) may hold
+MAX_INCLUDES = 100
+
+
+def _check_includes(path: Path, where: str) -> None:
+    """Every ``<include file>`` of the model (and of the files it includes) inside the MJCF's
+    folder or its ROS package, each file within the size limit, before MuJoCo reads them.
+    MuJoCo resolves an include against the main file's folder."""
+    roots = [path.parent, *filter(None, [own_package(path)])]
+    pending, seen = [path], {os.path.abspath(path)}
+    while pending:
+        current = pending.pop()
+        try:
+            elements = [e for _, e in ET.iterparse(current) if e.tag == "include"]
+        except (ET.ParseError, OSError):
+            return  # MuJoCo reports the file it cannot read or parse
+        for element in elements:
+            file = element.get("file", "")
+            target = Path(file) if Path(file).is_absolute() else path.parent / file
+            if "\0" in file or not any(inside(target, root) for root in roots):
+                raise DescriptorError(
+                    f"{where}: <include file={file[:200]!r}> is refused: it lies outside the "
+                    f"MJCF's folder; accepted: files below {path.parent} or its ROS package "
+                    "(the folder with the package.xml)"
+                )
+            try:
+                size = target.stat().st_size if target.is_file() else 0
+            except (OSError, ValueError):
+                size = 0
+            if size > MAX_MODEL_BYTES:
+                raise DescriptorError(
+                    f"{where}: <include file={file[:200]!r}> is larger than {MAX_MODEL_BYTES} "
+                    "bytes, the limit for a model file"
+                )
+            if os.path.abspath(target) not in seen and size:
+                seen.add(os.path.abspath(target))
+                pending.append(target)
+            if len(seen) > MAX_INCLUDES:
+                raise DescriptorError(
+                    f"{where}: more than {MAX_INCLUDES} included files, the limit for a model"
+                )
+
+
 def _check_spec(spec: mujoco.MjSpec, path: Path, where: str) -> None:
     """The parsed model within the counts and depth limits, and its asset files inside the
     MJCF's folder or its ROS package, before MuJoCo compiles it (and reads the assets)."""
@@ -321,6 +365,7 @@ def _compile(path: Path, label: str) -> tuple[mujoco.MjSpec, mujoco.MjModel]:
         raise DescriptorError(
             f"{where}: not an MJCF file: its root element is <{tag}>, expected <mujoco>"
         )
+    _check_includes(path, where)
     capture = NativeOutput(note=f"{where}: MuJoCo")
     try:
         with capture:

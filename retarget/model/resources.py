@@ -191,13 +191,27 @@ def is_package_name(name: str) -> bool:
 
 def inside(path: Path, folder: Path) -> bool:
     """True if ``path`` lies in ``folder`` (or is it), both with ``..`` taken lexically and
-    with symbolic links followed (the file may not exist yet)."""
+    with symbolic links followed (the file may not exist yet).
+
+    The real path is compared only when a link lies between ``folder`` and ``path`` (or a
+    ``..`` could follow one), so the common case costs one ``lstat`` per component below
+    ``folder``.
+    """
     try:
-        lexical = Path(os.path.abspath(path)).is_relative_to(os.path.abspath(folder))
-        real = Path(os.path.realpath(path)).is_relative_to(os.path.realpath(folder))
+        lexical, top = Path(os.path.abspath(path)), os.path.abspath(folder)
+        if not lexical.is_relative_to(top):
+            return False
+        if ".." not in Path(path).parts:
+            current = top
+            for part in lexical.relative_to(top).parts:
+                current = os.path.join(current, part)
+                if os.path.islink(current):
+                    break
+            else:
+                return True
+        return Path(os.path.realpath(path)).is_relative_to(os.path.realpath(folder))
     except (OSError, ValueError):  # a path the system cannot take (NUL, too long, loops)
         return False
-    return lexical and real
 
 
 def climbs_out(rest: str) -> bool:

@@ -384,3 +384,14 @@ def test_an_mjcf_mesh_outside_its_folder_is_refused_before_mujoco_reads_it(tmp_p
     )
     with pytest.raises(DescriptorError, match=r"mesh 'm': file '/etc/hostname.stl' is refused"):
         mjcf_to_urdf(path, "hand 'outside'")
+
+
+def test_an_mjcf_include_outside_its_folder_is_refused_before_mujoco_reads_it(
+    tmp_path: Path,
+) -> None:
+    (tmp_path / "model").mkdir()
+    (tmp_path / "secret.xml").write_text("<mujoco/>")
+    path = tmp_path / "model" / "hand.xml"
+    path.write_text('<mujoco><include file="../secret.xml"/><worldbody/></mujoco>')
+    with pytest.raises(DescriptorError, match=r"<include file='../secret.xml'> is refused"):
+        mjcf_to_urdf(path, "hand 'outside'")
