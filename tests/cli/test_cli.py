@@ -208,15 +208,13 @@ def test_urdf_dir_is_packaged() -> None:
     assert (urdf_dir() / "human_right.urdf").is_file()
 
 
-def test_demo_with_joint_mapping_skips_hands_without_a_table(
+def test_demo_with_joint_mapping_serves_every_hand(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
+    """Pairs without a hand-written table use one generated from the joints' roles."""
     code, out, err = run(
         capsys, "demo", "--no-view", "--html", str(tmp_path / "d.html"), "--method", "joint"
     )
     assert code == 0, err
-    assert "\nsdh8 " in out and "\nallegro " in out
-    assert (
-        "no joint-mapping table for human -> allegro_left, baxter_gripper, dex3_left, human_left, "
-        "panda_hand, pr2_gripper, sake_gripper, tiago_pro_gripper: skipped" in out
-    )
+    assert "\nsdh8 " in out and "\nallegro " in out and "\npr2_gripper " in out
+    assert "no joint-mapping table" not in out

@@ -170,12 +170,14 @@ def test_missing_table_file_and_invalid_toml(tmp_path: Path) -> None:
         retarget.mapping("human", "sdh8", method="joint", table=bad)
 
 
-def test_pair_without_a_table_lists_the_pairs_that_have_one() -> None:
-    with pytest.raises(
-        MappingError,
-        match=r"no joint-mapping table for 'sdh8' -> 'allegro'.*pairs with a table: .*human -> sdh8",
-    ):
-        retarget.mapping("sdh8", "allegro", method="joint")
+def test_a_pair_without_a_table_gets_one_from_the_joints_roles() -> None:
+    m = retarget.mapping("sdh8", "allegro", method="joint")
+    assert m.table.source is None and "generated from the joints' roles" in m.table.description
+    by_slave = {e.slave: e.master for e in m.table.entries}
+    # finger for finger, role for role: the thumb's last joint drives the thumb's last joint
+    assert by_slave["joint_15.0"] == "f0_dist"
+    # a table file, when there is one, still wins
+    assert retarget.mapping("human", "sdh8", method="joint").table.source is not None
 
 
 def test_tables_are_found_in_registry_folders(
