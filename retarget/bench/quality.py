@@ -14,7 +14,12 @@ For each row:
 * semantic agreement: Spearman rank correlation between master and slave of the aperture (mean
   thumb-tip to finger-tip distance) and of the spread (mean distance between the non-thumb
   finger tips), over the calibration poses and grasps (the held key poses of the demo
-  recording) or over every frame of a real recording.
+  recording) or over every frame of a real recording;
+* contacts (:mod:`retarget.model.contact`, on the slave's collision geometry): the deepest
+  self-penetration [mm] and the share of frames deeper than 1 mm; the pinch gap: the largest
+  slave thumb-to-fingertip surface distance [mm] over the frames where the master's thumb
+  tip is within :data:`PINCH_MASTER_MM` of another fingertip (and how many frames that is).
+  A slave without collision geometry says so in ``contact``.
 """
 
 from __future__ import annotations
@@ -29,6 +34,7 @@ from retarget.bench.inputs import hand_fingertip_vectors, keypoint_vectors
 from retarget.bench.report import short_error
 from retarget.mappings import mapping_class
 from retarget.mappings.factory import mapping
+from retarget.model.contact import contact_report, tip_pinch_distances
 from retarget.model.measures import GraspMeasures, tip_spread_size
 from retarget.model.registry import load_hand
 
@@ -39,6 +45,8 @@ if TYPE_CHECKING:
 FloatArray = NDArray[np.float64]
 RANDOM_PAIRS = 2000
 SEED = 2018
+#: frames where the master's thumb tip is this close to another fingertip [mm] count as pinches
+PINCH_MASTER_MM = 10.0
 
 
 @dataclass
@@ -75,6 +83,11 @@ class QualityRow:
     curl_rho: float | None = None
     master_size_rho: float | None = None
     slave_size_rho: float | None = None
+    contact: str | None = None
+    penetration_mm: float | None = None
+    penetration_fraction: float | None = None
+    pinch_frames: int | None = None
+    pinch_gap_mm: float | None = None
     status: str = "ok"
     extra: dict[str, Any] = field(default_factory=dict)
 
@@ -170,6 +183,7 @@ def quality_row(
         x = q_master
         master_tips = hand_tips(master, q_master)
         row.master_max_jump = max_jump(q_master)
+        master_pinch, _ = tip_pinch_distances(master, q_master)
     else:
         assert data.keypoints is not None
         if not hasattr(m, "map_keypoints"):
@@ -183,6 +197,7 @@ def quality_row(
         keys = ["thumb", "index", "middle", "ring", "pinkie"]
         master_tips = keypoint_vectors(data.keypoints, keys)
         x = master_tips.reshape(len(master_tips), -1)
+        master_pinch = np.linalg.norm(master_tips[:, 1:] - master_tips[:, :1], axis=2).min(1) * 1e3
         row.lipschitz_unit = "rad/m"
         row.extra["input"] = "MediaPipe keypoints (map_keypoints)"
     q_slave = np.atleast_2d(result.q)
@@ -206,7 +221,20 @@ def quality_row(
     if data.q is not None:
         _decomposition(row, m, data.q[frames], q_slave[frames])
     row.extra["semantic_frames"] = len(frames)
+    _contacts(row, slave_hand, q_slave, master_pinch)
     return row
+
+
+def _contacts(row: QualityRow, slave: Hand, q_slave: FloatArray, master_pinch: FloatArray) -> None:
+    """The contact columns: penetration and the pinch gap on the master's pinch frames."""
+    report = contact_report(slave, q_slave)
+    row.contact = report.status
+    if not report.has_geometry:
+        return
+    row.penetration_mm = report.deepest_mm
+    row.penetration_fraction = report.fraction_over
+    if report.pinch_gap_mm is not None:
+        row.pinch_frames, row.pinch_gap_mm = report.pinch_on(master_pinch, PINCH_MASTER_MM)
 
 
 def _decomposition(row: QualityRow, m: Any, q_master: FloatArray, q_slave: FloatArray) -> None:

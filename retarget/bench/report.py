@@ -52,6 +52,22 @@ def _status(row: dict[str, Any]) -> str:
     return f"{text}" + (f"; {note}" if note else "")
 
 
+def _penetration(row: dict[str, Any]) -> Any:
+    """The deepest penetration cell: the depth, or why there is none."""
+    if row.get("contact") not in (None, "ok"):
+        return row["contact"]
+    return row.get("penetration_mm")
+
+
+def _pinch(row: dict[str, Any]) -> Any:
+    """``largest gap (frames)`` on the master's pinch frames, ``- (0 frames)`` without any."""
+    frames = row.get("pinch_frames")
+    if frames is None:
+        return None
+    gap = row.get("pinch_gap_mm")
+    return f"{_cell(gap)} ({frames} frames)"
+
+
 def machine_line(machine: dict[str, Any]) -> str:
     """One line: CPU, cores, Python, key versions, BLAS kernel."""
     pkgs = machine.get("packages", {})
@@ -154,6 +170,9 @@ def markdown(result: dict[str, Any]) -> str:
                 "rho curl",
                 "rho size: master measure vs coordinate",
                 "rho size: slave coordinate vs measure",
+                "deepest penetration mm",
+                "frames > 1 mm",
+                "pinch gap mm (master pinch frames)",
                 "status",
             ],
             [
@@ -178,6 +197,11 @@ def markdown(result: dict[str, Any]) -> str:
                     r.get("curl_rho"),
                     r.get("master_size_rho"),
                     r.get("slave_size_rho"),
+                    _penetration(r),
+                    None
+                    if r.get("penetration_fraction") is None
+                    else f"{r['penetration_fraction']:.1%}",
+                    _pinch(r),
                     "" if r["status"] == "ok" else r["status"],
                 ]
                 for r in result["quality"]

@@ -4,14 +4,16 @@ from __future__ import annotations
 
 import argparse
 import time
+from pathlib import Path
 from typing import Any
 
 from retarget.cli.common import add_command
-from retarget.errors import MappingError
-from retarget.io.files import refuse_overwriting
+from retarget.errors import MappingError, quote
+from retarget.io.files import check_writable, refuse_overwriting
 from retarget.io.keypoints import read_keypoints
 from retarget.io.recording import Recording, check_output_recording, read_recording, write_recording
 from retarget.mappings.factory import METHODS, mapping
+from retarget.model.contact import DEFAULT_TOLERANCE_MM, contact_report
 
 INPUT_KINDS = ("joints", "keypoints")
 
@@ -64,6 +66,17 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument("--calibration", metavar="FILE", help="operator calibration (JSON)")
     p.add_argument(
+        "--contacts",
+        metavar="FILE.csv",
+        help="write the slave's contact measures per frame (frame, time, penetration_mm, pair, "
+        "pinch_gap_mm, pinch_finger) to FILE.csv",
+    )
+    p.add_argument(
+        "--no-contacts",
+        action="store_true",
+        help="do not measure the slave's self-penetration and pinch gap (the summary line)",
+    )
+    p.add_argument(
         "--force",
         action="store_true",
         help="write an output that is a symbolic link (to its target) or a device / FIFO (into "
@@ -95,7 +108,23 @@ def run(args: argparse.Namespace) -> int:
             f"--input-kind keypoints needs --method fingertip (the {args.method} method maps "
             "joint values; keypoints carry fingertip positions)"
         )
+    if args.contacts is not None and args.no_contacts:
+        raise MappingError("--contacts needs the contact measures: drop --no-contacts")
+    contacts_path = None
+    if args.contacts is not None:
+        contacts_path = Path(args.contacts)
+        if contacts_path.suffix.lower() != ".csv":
+            raise MappingError(
+                f"--contacts {quote(args.contacts)}: the per-frame contacts file is CSV (FILE.csv)"
+            )
+        check_writable(contacts_path, force=args.force)
+        if contacts_path.resolve() == output.resolve():
+            raise MappingError("--contacts must name another file than --output")
     refuse_overwriting(output, args.input, args.calibration, getattr(args, "table", None))
+    if contacts_path is not None:
+        refuse_overwriting(
+            contacts_path, args.input, args.calibration, getattr(args, "table", None)
+        )
     m = mapping(
         args.master,
         args.slave,
@@ -131,5 +160,12 @@ def run(args: argparse.Namespace) -> int:
     if result.residual is not None and result.residual.size:
         unit = " m (largest fingertip error per frame)" if m.method == "fingertip" else ""
         print(f"residual: mean {result.residual.mean():.6g}, max {result.residual.max():.6g}{unit}")
+    if not args.no_contacts:
+        report = contact_report(m.slave, result.q, DEFAULT_TOLERANCE_MM)
+        print(report.summary())
+        if contacts_path is not None:
+            report.write_csv(contacts_path, times, force=args.force)
     print(f"wrote {output}")
+    if contacts_path is not None:
+        print(f"wrote {contacts_path}")
     return 0

@@ -121,6 +121,9 @@ def _build_geometry(twin: MujocoTwin) -> ContactGeometry:
     welds = np.asarray(model.body_weldid, dtype=int)
     parents = np.asarray(model.body_parentid, dtype=int)
     link_names = {int(w): model.body(int(w)).name for w in set(welds.tolist())}
+    fixed = [b for b in range(1, int(model.nbody)) if welds[b] == 0]
+    if fixed:  # the root link, welded to the world body: name it, not "world"
+        link_names[0] = model.body(fixed[0]).name
 
     def joined(a: int, b: int) -> bool:
         return bool(welds[parents[a]] == b or welds[parents[b]] == a) and a != b
@@ -467,12 +470,18 @@ class ContactReport:
             text += f"; pinch gap min {float(self.pinch_gap_mm.min()):.2f} mm"
         return text
 
-    def write_csv(self, path: str | Path, time: ArrayLike | None = None) -> Path:
-        """Per-frame CSV (atomically): ``frame``, [``time``], ``penetration_mm``, ``pair``,
-        ``pinch_gap_mm``, ``pinch_finger``; empty cells where a measure does not exist."""
+    def write_csv(
+        self, path: str | Path, time: ArrayLike | None = None, force: bool = False
+    ) -> Path:
+        """Per-frame CSV (atomically; ``force`` as :func:`~retarget.io.files.atomic_path`):
+        ``frame``, [``time``], ``penetration_mm``, ``pair``, ``pinch_gap_mm``,
+        ``pinch_finger``; empty cells where a measure does not exist."""
         out = Path(path)
         times = None if time is None else np.asarray(time, dtype=float)
-        with atomic_path(out) as tmp, open(tmp, "w", newline="", encoding="utf-8") as handle:
+        with (
+            atomic_path(out, force=force) as tmp,
+            open(tmp, "w", newline="", encoding="utf-8") as handle,
+        ):
             writer = csv.writer(handle)
             header = ["frame", *(["time"] if times is not None else [])]
             writer.writerow([*header, "penetration_mm", "pair", "pinch_gap_mm", "pinch_finger"])

@@ -43,13 +43,13 @@ def test_skip_rules_on_the_allegro() -> None:
     geometry = contact_geometry(retarget.load_hand("allegro"))
     skipped = {(a, b): why for a, b, why in geometry.skipped}
     assert skipped[("link_1.0", "link_2.0")] == "joined by a joint"
-    assert skipped[("world", "link_0.0")] == "joined by a joint"  # palm block and index base
-    assert skipped[("world", "link_13.0")] == "touching at the origin pose"
+    assert skipped[("palm_link", "link_0.0")] == "joined by a joint"  # palm block and index base
+    assert skipped[("palm_link", "link_13.0")] == "touching at the origin pose"
     names = {v: k for k, v in geometry.link_names.items()}
     links = geometry.link_of_geom
     thumb_tip = np.flatnonzero(links == names["link_15.0"])
     index_tip = np.flatnonzero(links == names["link_3.0"])
-    palm = np.flatnonzero(links == names["world"])
+    palm = np.flatnonzero(links == names["palm_link"])
     assert geometry.allowed[np.ix_(thumb_tip, index_tip)].all()
     assert geometry.allowed[np.ix_(palm, np.flatnonzero(links == names["link_15.0"]))].all()
     assert geometry.thumb == "thumb" and geometry.pinch_keys == ("index", "middle", "ring")
