@@ -20,7 +20,8 @@ Containment: a reference never resolves outside the folder it belongs to.
   ``package://`` URIs name.
 
 "Inside" is checked twice: on the path with ``..`` taken lexically (a path may not climb out)
-and on the real path (a symbolic link may not lead out). :func:`mesh_problem` says why a
+and on the real path (a symbolic link may not lead out, except into a package folder of the
+same name, as a ROS 2 symlink install makes). :func:`mesh_problem` says why a
 mesh is refused; :func:`resolve_package_uri` never returns a refused file.
 
 :class:`NativeOutput` captures what the C and C++ libraries (urdfdom, Pinocchio, MuJoCo) print
@@ -214,6 +215,28 @@ def inside(path: Path, folder: Path) -> bool:
         return False
 
 
+def _lexically(path: Path, folder: Path) -> bool:
+    """``path`` in ``folder`` with ``..`` taken lexically (symbolic links not followed)."""
+    try:
+        return Path(os.path.abspath(path)).is_relative_to(os.path.abspath(folder))
+    except (OSError, ValueError):
+        return False
+
+
+def contained(path: Path, folder: Path) -> bool:
+    """:func:`inside`, or a file reached through a symbolic link into a package folder of the
+    same name elsewhere (a folder named like ``folder`` holding a ``package.xml``: a ROS 2
+    ``colcon build --symlink-install`` links the installed files to the sources)."""
+    if inside(path, folder):
+        return True
+    try:
+        real = Path(os.path.realpath(path))
+    except (OSError, ValueError):
+        return False
+    package = own_package(real)
+    return package is not None and package.name == folder.name and inside(real, package)
+
+
 def climbs_out(rest: str) -> bool:
     """True if a ``/``-separated relative path leaves its folder (``..`` past the top)."""
     depth = 0
@@ -236,7 +259,7 @@ def package_file(name: str, rest: str) -> Path | None:
         return None
     for location in package_locations(name):
         candidate = location / relative
-        if _is_file(candidate) and inside(candidate, location):
+        if _is_file(candidate) and contained(candidate, location):
             return candidate
     return None
 
@@ -338,7 +361,7 @@ def _mesh_candidates(
     candidates = [path] if path.is_absolute() else [folder / path for folder in package_dirs]
     found: list[tuple[Path, Path]] = []
     for candidate in candidates:
-        root = next((folder for folder in package_dirs if inside(candidate, folder)), None)
+        root = next((folder for folder in package_dirs if _lexically(candidate, folder)), None)
         if root is not None:
             found.append((candidate, root))
     if not found:
@@ -358,7 +381,7 @@ def mesh_problem(uri: str, package_dirs: Sequence[Path]) -> str | None:
         return problem
     for candidate, root in found:
         if _is_file(candidate):
-            if inside(candidate, root):
+            if contained(candidate, root):
                 return None
             real = os.path.realpath(candidate)
             return f"it leads out of {root} (through a symbolic link) to {real}"
@@ -377,7 +400,7 @@ def resolve_package_uri(uri: str, package_dirs: Sequence[Path]) -> str | None:
     found, _ = _mesh_candidates(uri, package_dirs, bound=False)
     for candidate, root in found:
         if _is_file(candidate):
-            return str(candidate) if inside(candidate, root) else None
+            return str(candidate) if contained(candidate, root) else None
     return None
 
 

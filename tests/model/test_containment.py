@@ -196,13 +196,38 @@ def test_a_mesh_reached_through_a_link_out_of_the_model_is_refused(tmp_path: Pat
     folder.mkdir(parents=True)
     (folder / "meshes").symlink_to(outside)
     for mesh, reason in (
-        ("meshes/x.stl", "it lies outside the model's folders"),
+        ("meshes/x.stl", "through a symbolic link"),
         ("package://probe_description/urdf/meshes/x.stl", "through a symbolic link"),
     ):
         urdf = _model(folder, mesh)
         with pytest.raises(DescriptorError, match=reason):
             process_urdf(_descriptor(tmp_path, str(urdf)))
         assert resolve_package_uri(mesh, package_dirs(urdf, urdf.read_text())) is None
+
+
+def test_a_ros2_symlink_install_still_finds_its_meshes(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """colcon build --symlink-install links each installed file to the package's sources: a
+    link into a package folder of the same name is followed."""
+    source = tmp_path / "ws" / "src" / "my_description"
+    (source / "meshes").mkdir(parents=True)
+    (source / "urdf").mkdir()
+    (source / "package.xml").write_text("<package><name>my_description</name></package>")
+    (source / "meshes" / "palm.stl").write_bytes(STL)
+    share = tmp_path / "ws" / "install" / "my_description" / "share" / "my_description"
+    (share / "meshes").mkdir(parents=True)
+    (share / "urdf").mkdir()
+    (share / "package.xml").symlink_to(source / "package.xml")
+    (share / "meshes" / "palm.stl").symlink_to(source / "meshes" / "palm.stl")
+    for mesh in ("package://my_description/meshes/palm.stl", "../meshes/palm.stl"):
+        (source / "urdf" / "hand.urdf").write_text(HAND.format(mesh=mesh))
+        (share / "urdf" / "hand.urdf").unlink(missing_ok=True)
+        (share / "urdf" / "hand.urdf").symlink_to(source / "urdf" / "hand.urdf")
+        monkeypatch.setenv("AMENT_PREFIX_PATH", str(share.parents[1]))
+        hand = Hand(_descriptor(tmp_path, "package://my_description/urdf/hand.urdf"))
+        found = resolve_package_uri(mesh, hand.source.package_dirs)
+        assert found is not None and Path(found).resolve() == source / "meshes" / "palm.stl"
 
 
 def test_a_refused_mesh_makes_add_write_nothing(
