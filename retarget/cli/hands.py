@@ -71,9 +71,18 @@ def register(subparsers: Any) -> None:
 def run_list(args: argparse.Namespace) -> int:
     """Print the table of hands."""
     hands = list_hands(args.registry)
-    rows = [[h.name, str(h.dof), h.kind, h.side, h.source, h.tags] for h in hands]
-    print(format_table(rows, ["name", "dof", "kind", "side", "source", "tags"]))
+    rows = [[h.name, str(h.dof), h.kind, h.side, _short_source(h.source), h.tags] for h in hands]
+    print(format_table(rows, ["name", "dof", "kind", "side", "model [root link]", "tags"]))
     return 0
+
+
+def _short_source(source: str) -> str:
+    """The model's file name (its package form's last part) and root link, at most 30
+    characters (``retarget show NAME`` gives the whole reference)."""
+    ref, _, root = source.partition(" [")
+    name = ref.replace("\\", "/").rsplit("/", 1)[-1].rsplit(":", 1)[-1]
+    text = f"{name} [{root}" if root else name
+    return text if len(text) <= 30 else text[:29] + "…"
 
 
 def _show_json(hand: Any) -> dict[str, Any]:

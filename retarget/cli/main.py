@@ -29,6 +29,7 @@ COMMANDS: tuple[tuple[str, str, str], ...] = (
         "show the joint-mapping table a pair uses, and where from",
     ),
     ("import-xml", "retarget.cli.hands", "import a hand model in the paper authors' XML format"),
+    ("files", "retarget.cli.files", "list the bundled sample files and their paths"),
     ("map", "retarget.cli.map", "map a recording from a master hand onto a slave hand"),
     ("calibrate", "retarget.cli.calibrate", "operator calibration from the five poses"),
     ("demo", "retarget.cli.demo", "the main job: map the bundled demo onto every hand, view it"),

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import importlib.resources
 import importlib.util
+from dataclasses import dataclass
 from pathlib import Path
 
 DEMO_RECORDING = "demo_human.csv"
@@ -58,3 +59,48 @@ def mediapipe_sample_path() -> Path:
     (``.npz`` with ``keypoints`` (621, 21, 3)), from dex-retargeting's example data (MIT, see
     the data folder's README)."""
     return data_dir() / MEDIAPIPE_SAMPLE
+
+
+XML_EXAMPLE = "xml_hand_example.xml"
+HUMAN_CALIBRATION_POSES = "human_calibration_poses.csv"
+
+
+@dataclass(frozen=True)
+class BundledFile:
+    """One sample file that ships with the package: a short ``name``, its ``path`` and what
+    it is (with the command that uses it)."""
+
+    name: str
+    path: Path
+    what: str
+
+
+def robots_data_dir() -> Path:
+    """The folder of the packaged hand descriptors (``retarget.robots``)."""
+    return package_dir("retarget.robots", Path(__file__).resolve().parents[2] / "robots")
+
+
+def bundled_files() -> list[BundledFile]:
+    """The sample files a user can try the commands on, in the order ``retarget files``
+    lists them."""
+    data = data_dir()
+    files = [
+        BundledFile("demo", demo_recording_path(),
+                    "human joint angles at 50 Hz, the five calibration poses and grasps "
+                    "(retarget map --input, demo)"),
+        BundledFile("wrist-poses", demo_wrist_poses_path(),
+                    "wrist poses on the demo's clock (retarget follow --poses)"),
+        BundledFile("calibration-poses", robots_data_dir() / HUMAN_CALIBRATION_POSES,
+                    "the five calibration poses of the human model (retarget calibrate --poses)"),
+        BundledFile("mediapipe", mediapipe_sample_path(),
+                    "621 frames of MediaPipe world landmarks (retarget map --input-kind keypoints)"),
+        BundledFile("xml-example", data / XML_EXAMPLE,
+                    "a hand in the paper authors' XML format (retarget import-xml --degrees)"),
+    ]  # fmt: skip
+    layouts = data / "layouts"
+    for layout in sorted(layouts.glob("*.toml")) if layouts.is_dir() else []:
+        files.append(
+            BundledFile(f"layout-{layout.stem}", layout,
+                        f"device layout {layout.stem!r} (retarget teleop --layout {layout.stem})")
+        )  # fmt: skip
+    return files

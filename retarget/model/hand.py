@@ -380,7 +380,7 @@ class Hand:
             raise CalibrationError(
                 f"{self.name}: the {source} give a zero range on axis "
                 f"{', '.join(zero)}, which {other} uses; record poses that move the hand along "
-                f"{', '.join(zero)} (see the five-pose protocol in the README)"
+                f"{', '.join(zero)} (the five-pose protocol: see the README, 'Usage')"
             )
 
     def __repr__(self) -> str:
