@@ -39,8 +39,8 @@ def register(subparsers: Any) -> None:
             "since then (translations times --scale); --calibration gives a fixed transform instead.\n"
             "With --glove, a recording of the master hand's joints (default: human) is mapped onto\n"
             "the mounted hand (--method) and played in step, by time (sample and hold) or frame by\n"
-            "frame. OUT (.csv or .npz) holds time, the arm's joint angles [rad] and, with --glove,\n"
-            "the hand's joints."
+            "frame. OUT (.csv or .npz) holds time, the arm's joint angles [rad] and the hand's\n"
+            "joints (held at the hand's origin without --glove)."
         ),
     )
     p.add_argument("--arm", default="ur5", help="arm (default: ur5)")
@@ -160,9 +160,10 @@ def run(args: argparse.Namespace) -> int:
 
     names = list(follower.model.arm_joint_names)
     values = q_arm
-    if q_hand is not None:
+    if follower.hand is not None:  # without --glove the hand holds its origin, written too
+        held = q_hand if q_hand is not None else np.tile(follower.hand.origin, (n, 1))
         names += [follower.model.names[j] for j in follower.model.hand_joint_names]
-        values = np.hstack([q_arm, q_hand])
+        values = np.hstack([q_arm, held])
     write_recording(
         output, Recording(q=values, joint_names=tuple(names), time=poses.time), force=args.force
     )

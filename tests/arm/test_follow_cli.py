@@ -33,7 +33,7 @@ def short_poses(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return path
 
 
-def test_follow_without_glove_writes_arm_joints(
+def test_follow_without_glove_writes_arm_joints_and_the_hand_at_its_origin(
     short_poses: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     out = tmp_path / "arm.csv"
@@ -47,11 +47,15 @@ def test_follow_without_glove_writes_arm_joints(
     )
     printed = capsys.readouterr().out
     assert code == 0
-    ur5 = retarget.load_hand("ur5")
+    ur5, sdh8 = retarget.load_hand("ur5"), retarget.load_hand("sdh8")
     recording = read_recording(out)
-    assert recording.joint_names == ur5.joint_names
+    assert recording.joint_names == ur5.joint_names + sdh8.joint_names
     n = len(read_pose_stream(short_poses))
-    assert recording.q.shape == (n, 6) and recording.time is not None
+    assert recording.q.shape == (n, 6 + sdh8.n) and recording.time is not None
+    np.testing.assert_array_equal(recording.q[:, 6:], np.tile(sdh8.origin, (n, 1)))
+    recording = type(recording)(
+        q=recording.q[:, :6], joint_names=ur5.joint_names, time=recording.time
+    )
     assert np.all(recording.q >= ur5.lower) and np.all(recording.q <= ur5.upper)
     assert "followed 151 poses with ur5+sdh8 (dt 0.02 s" in printed
     assert "position error [mm]: mean" in printed and "angle error [deg]: mean" in printed
@@ -172,7 +176,7 @@ def test_scale_reports_large_errors_and_limit_hits_when_unreachable(
     assert code == 0
     assert "limit hits: " in printed and "limit hits: none" not in printed
     ur5 = retarget.load_hand("ur5")
-    q = read_recording(out).q
+    q = read_recording(out).q[:, :6]  # the arm joints (the hand follows at its origin)
     assert np.all(np.isfinite(q)) and np.all(q >= ur5.lower) and np.all(q <= ur5.upper)
 
 
