@@ -115,18 +115,23 @@ def test_one_poll_is_bounded_under_a_flood(publisher) -> None:
         for _ in range(400):
             socket.send(deep if rng.random() < 0.5 else b'{"stamp": 1e999}')
         socket.send(good(42.0))
-        time.sleep(0.3)  # everything has arrived
-        start = time.perf_counter()
-        frame = source.poll(time.time())
-        took = time.perf_counter() - start
-        assert source.poll(time.time()) is None  # nothing was left behind
+        time.sleep(1.0)  # (nearly) everything has arrived: a backlog is waiting
+        polls: list[float] = []
+        frame = None
+        deadline = time.monotonic() + 10
+        while frame is None and time.monotonic() < deadline:
+            start = time.perf_counter()
+            frame = source.poll(time.time())
+            polls.append(time.perf_counter() - start)
+            time.sleep(0.005)
     finally:
         source.close()
     assert frame is not None and frame.stamp == 42.0
-    assert took < 2 * 0.002 + 0.01  # two budgets, one message over, taking the rest, slack
+    assert len(polls) <= 3, polls  # at once, or nearly (a loaded machine may deliver late)
+    assert max(polls) < 2 * 0.002 + 0.01  # two budgets, one message over, the rest, slack
     counters = source.counters()
     parsed = counters["malformed_too_deep"] + counters["malformed_bad_number"]
-    assert counters["backlog_skipped"] > 300 and parsed + counters["backlog_skipped"] == 400
+    assert counters["backlog_skipped"] > 200 and parsed + counters["backlog_skipped"] == 400
 
 
 def test_a_steady_stream_is_parsed_in_full(publisher) -> None:

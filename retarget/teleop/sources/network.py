@@ -216,7 +216,8 @@ class ZmqSource(Source):
     def _skip_backlog(self, deadline: float) -> Frame | None:
         """The poll ran out of time with messages still waiting (a flood, or a loop that was
         held up): take every waiting message without copying it, parse them newest first
-        until a valid frame turns up or ``deadline`` (``perf_counter``) passes, and count
+        until a valid frame turns up or ``deadline`` (``perf_counter``) passes (the newest
+        is parsed in any case), and count
         the older ones, never parsed, as ``backlog_skipped``: the loop gets the newest frame
         now instead of working through a stale queue over many ticks."""
         waiting = []
@@ -228,7 +229,7 @@ class ZmqSource(Source):
         found: Frame | None = None
         parsed = 0
         for message in reversed(waiting):
-            if time.perf_counter() >= deadline:
+            if parsed and time.perf_counter() >= deadline:  # the newest is always parsed
                 break
             parsed += 1
             if len(message.buffer) > self.max_bytes:
