@@ -10,7 +10,7 @@ import numpy as np
 
 from retarget.cli.common import add_command, format_table
 from retarget.cli.view import describe, play_live, render_file, wrap
-from retarget.errors import InputError, MappingError
+from retarget.errors import InputError, MappingError, shorten
 from retarget.io.recording import read_recording
 from retarget.mappings import METHODS
 from retarget.mappings.factory import mapping
@@ -107,11 +107,9 @@ def run(args: argparse.Namespace) -> int:
             continue
         try:
             m = mapping(master, summary.name, method=args.method, registry=args.registry)
-        except MappingError:
-            if args.method != "joint":
-                raise
-            # a joint table exists per pair: hands without one get a row that says so
-            skipped.append(summary.name)
+        except MappingError as exc:
+            # a hand this method cannot serve (no fingertip frames, ...) is skipped, saying why
+            skipped.append(f"{summary.name} ({shorten(exc, 120)})")
             continue
         start = time.perf_counter()
         result = m.map(q)
@@ -133,8 +131,8 @@ def run(args: argparse.Namespace) -> int:
             ]
         )
     print(format_table(rows, ["hand", "dof", "frames", "us/frame", "clamps", "t range"]))
-    if skipped:
-        print(f"no joint-mapping table for {master.name} -> {', '.join(skipped)}: skipped")
+    for line in skipped:
+        print(f"skipped {line}")
     if np.all([r[4] == "0" for r in rows]):
         print("no joint value needed clamping")
     return show(args, frames, live)

@@ -218,3 +218,23 @@ def test_demo_with_joint_mapping_serves_every_hand(
     assert code == 0, err
     assert "\nsdh8 " in out and "\nallegro " in out and "\npr2_gripper " in out
     assert "no joint-mapping table" not in out
+
+
+def test_demo_skips_a_hand_the_method_cannot_serve_and_says_why(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    registry = tmp_path / "reg"
+    registry.mkdir()
+    source = retarget.load_hand("sdh8").descriptor.source
+    assert source is not None
+    text = source.read_text()
+    text = text.split("[frames.fingertips]")[0] + "\n"  # no fingertips, no fingertip map
+    (registry / "bare.toml").write_text(text.replace('name = "sdh8"', 'name = "bare"'))
+    for extra in source.parent.glob("sdh8_*.csv"):
+        (registry / extra.name).write_bytes(extra.read_bytes())
+    code, out, err = run(
+        capsys, "demo", "--no-view", "--html", str(tmp_path / "d.html"), "--method", "fingertip",
+        "--registry", str(registry),
+    )  # fmt: skip
+    assert code == 0, err
+    assert "skipped bare (" in out and "\nallegro " in out
