@@ -355,7 +355,26 @@ class PairViewer:
             label_pose = translation(corner + 1.45 * s * _AXIS_DIRECTIONS[axis])
             # Labels face the camera whatever the cube's turn.
             label_pose[:3, :3] = np.linalg.inv(self._cube_pose()[:3, :3])
-            self._text(f"{base}/label_{name}", name, 0.09, label_pose)
+            self._text(f"{base}/label_{name}", f"+ {name}", 0.09, label_pose)
+            # ticks at the slave's low end, middle and high end of t along the axis, with the
+            # t values they stand for
+            across = _AXIS_DIRECTIONS[(axis + 1) % 3] * 0.04 * s
+            for fraction in (0.0, 0.5, 1.0):
+                at = corner + fraction * s * _AXIS_DIRECTIONS[axis]
+                self._send_line(
+                    f"{base}/tick_{name}_{int(fraction * 2)}",
+                    np.array([at - across, at + across]),
+                    rgb_int(AXIS_COLORS[name]),
+                )
+                value = self._cube_low[axis] + fraction * self._cube_span[axis]
+                tick_pose = translation(at - 3.0 * across)
+                tick_pose[:3, :3] = label_pose[:3, :3]
+                self._text(
+                    f"{base}/tick_label_{name}_{int(fraction * 2)}",
+                    f"{value:+.2f}",
+                    0.05,
+                    tick_pose,
+                )
         for role, radius, opacity in (("master", 0.011, 0.45), ("slave", 0.0065, 1.0)):
             color = MASTER_COLOR if role == "master" else SLAVE_COLOR
             material = mg.MeshPhongMaterial(
