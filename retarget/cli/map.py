@@ -13,6 +13,7 @@ from retarget.io.files import check_writable, refuse_overwriting
 from retarget.io.keypoints import read_keypoints
 from retarget.io.recording import Recording, check_output_recording, read_recording, write_recording
 from retarget.mappings.factory import METHODS, mapping
+from retarget.mappings.keypoint_layouts import LAYOUTS, layout_named
 from retarget.model.contact import DEFAULT_TOLERANCE_MM, contact_report
 
 INPUT_KINDS = ("joints", "keypoints")
@@ -31,7 +32,11 @@ def register(subparsers: Any) -> None:
             "radians (metres for prismatic joints). The output format follows its extension.\n\n"
             "Methods: subspace (the paper's teleoperation subspace), joint (a per-pair table "
             "of joint copies with sign, scale, offset), fingertip (human fingertips relative to "
-            "the wrist, scaled, solved with IK on the slave; keypoint input possible)."
+            "the wrist, scaled, solved with IK on the slave), geometric (measured spread, "
+            "aperture and curl through a pose table).\n\n"
+            "Keypoint input (--input-kind keypoints) works with every method: the master (human "
+            "or human_left) is fitted to the keypoints and its angles mapped; fingertip mapping "
+            "takes the keypoints' fingertips directly."
         ),
     )
     p.add_argument("--from", dest="master", required=True, metavar="MASTER", help="master hand")
@@ -48,8 +53,22 @@ def register(subparsers: Any) -> None:
         choices=INPUT_KINDS,
         default="joints",
         help="joints: a recording of MASTER joint values (default); keypoints: an .npz with "
-        "'keypoints' (T, 21, 3) in metres in MediaPipe's order (wrist at 0) and optionally "
-        "'time' (T,), mapped with --method fingertip (MASTER gives the side: human, human_left)",
+        "'keypoints' (T, k, 3) in metres in the --keypoint-layout and optionally 'time' (T,), "
+        "mapped with any method (MASTER, human or human_left, is fitted to them)",
+    )
+    p.add_argument(
+        "--keypoint-layout",
+        choices=tuple(LAYOUTS),
+        default=None,
+        help="keypoints: mediapipe (21 landmarks, default), openxr (26 XR_EXT_hand_tracking "
+        "joints) or mano (16 joints + 5 tips, smplx order)",
+    )
+    p.add_argument(
+        "--side",
+        choices=("left", "right"),
+        default=None,
+        help="keypoints: the tracked hand's side (default: MASTER's; a left hand needs "
+        "--from human_left)",
     )
     p.add_argument(
         "--scale",
@@ -103,11 +122,11 @@ def run(args: argparse.Namespace) -> int:
         raise MappingError(
             f"--table applies to --method joint only (the method is {args.method!r})"
         )
-    if args.input_kind == "keypoints" and args.method != "fingertip":
-        raise MappingError(
-            f"--input-kind keypoints needs --method fingertip (the {args.method} method maps "
-            "joint values; keypoints carry fingertip positions)"
-        )
+    if args.input_kind != "keypoints":
+        for flag, value in (("--keypoint-layout", args.keypoint_layout), ("--side", args.side)):
+            if value is not None:
+                raise MappingError(f"{flag} applies to --input-kind keypoints only")
+    layout = layout_named(args.keypoint_layout or "mediapipe")
     if args.contacts is not None and args.no_contacts:
         raise MappingError("--contacts needs the contact measures: drop --no-contacts")
     contacts_path = None
@@ -134,10 +153,11 @@ def run(args: argparse.Namespace) -> int:
         **options,
     )
     if args.input_kind == "keypoints":
-        keypoints = read_keypoints(args.input)
+        m.check_keypoint_side(args.side)
+        keypoints = read_keypoints(args.input, points=layout.size)
         times, frames = keypoints.time, len(keypoints)
         start = time.perf_counter()
-        result = m.map_keypoints(keypoints.keypoints)
+        result = m.map_keypoints(keypoints.keypoints, layout=layout, side=args.side)
     else:
         recording = read_recording(args.input)
         if recording.notice:
@@ -156,6 +176,11 @@ def run(args: argparse.Namespace) -> int:
         f"mapped {frames} frames {m.master.name} -> {m.slave.name} ({m.method}) in "
         f"{elapsed * 1e3:.3f} ms ({elapsed / max(frames, 1) * 1e6:.3f} us/frame)"
     )
+    if args.input_kind == "keypoints" and m.method != "fingertip":
+        print(
+            f"keypoints ({layout.name}) fitted to {m.master.name}: operator scale "
+            f"{m.keypoint_fit.scale:.3f} (palm length over the model's)"
+        )
     print(f"clamped {result.clamped} joint values in {result.clamped_frames} frames")
     if result.residual is not None and result.residual.size:
         unit = " m (largest fingertip error per frame)" if m.method == "fingertip" else ""

@@ -4,8 +4,10 @@ It owns the interface (:class:`~retarget.mappings.base.Mapping`), each method's 
 (:mod:`.options`), the method registry and ``retarget.mapping`` (:mod:`.factory`), the
 paper's subspace mapping (:mod:`.subspace`), the joint baseline and its tables (:mod:`.joint`,
 :mod:`.joint_table`), the fingertip baseline (:mod:`.fingertip`), its mink IK tasks and QP
-(:mod:`.ik_tasks`), the geometric mapping and its pose tables (:mod:`.geometric`) and hand
-frames from tracked keypoints (:mod:`.keypoints`).
+(:mod:`.ik_tasks`), the geometric mapping and its pose tables (:mod:`.geometric`), hand
+frames from tracked keypoints (:mod:`.keypoints`), tracker and data-set keypoint layouts
+(:mod:`.keypoint_layouts`) and the fit of the human model's joint angles to keypoints
+(:mod:`.keypoint_fit`), through which every method takes keypoints.
 
 May import: :mod:`retarget.model`, :mod:`retarget.io` and the base modules.
 """
@@ -14,6 +16,7 @@ from __future__ import annotations
 
 from retarget.mappings.base import Mapping, MappingResult
 from retarget.mappings.factory import METHODS, Method, mapping, mapping_class, method_named
+from retarget.mappings.keypoint_fit import KeypointFit, KeypointFitOptions
 from retarget.mappings.options import (
     FingertipIKOptions,
     FingertipOptions,
@@ -28,6 +31,8 @@ __all__ = [
     "FingertipOptions",
     "GeometricOptions",
     "JointOptions",
+    "KeypointFit",
+    "KeypointFitOptions",
     "Mapping",
     "MappingResult",
     "Method",

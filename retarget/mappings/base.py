@@ -1,9 +1,12 @@
-"""The one interface every mapping (subspace, joint, fingertip) follows.
+"""The one interface every mapping (subspace, joint, fingertip, geometric) follows.
 
 A mapping turns master joint values into slave joint values: one frame (n_master,) or a
 recording (T, n_master) in, (n_slave,) or (T, n_slave) out, always within the slave's joint
 limits. ``mapping(q)`` returns just the joint values; ``mapping.map(q)`` also reports how many
 values were clamped and, where the method has one, a per-frame residual.
+``mapping.map_keypoints(keypoints)`` takes tracked hand keypoints instead: the master (the
+human model) is fitted to them (:mod:`retarget.mappings.keypoint_fit`) and its angles mapped;
+the fingertip method uses the keypoints' fingertips directly.
 """
 
 from __future__ import annotations
@@ -16,6 +19,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from retarget.errors import MappingError
+from retarget.mappings.keypoint_fit import KeypointFit
+from retarget.mappings.keypoint_layouts import KeypointLayout, to_mediapipe
 from retarget.model.hand import Hand
 
 FloatArray = NDArray[np.float64]
@@ -49,18 +54,59 @@ class Mapping(ABC):
     def __init__(self, master: Hand, slave: Hand) -> None:
         self.master = master
         self.slave = slave
+        self._keypoint_fit: KeypointFit | None = None
 
     @abstractmethod
     def map(self, q_master: ArrayLike) -> MappingResult:
         """Map (n_master,) or (T, n_master) joint values, reporting clamps and residuals."""
 
-    def map_keypoints(self, keypoints: ArrayLike) -> MappingResult:
-        """Map tracked hand keypoints, (21, 3) or (T, 21, 3) [m] in MediaPipe's order; methods
-        that take joint values only raise :class:`~retarget.errors.MappingError`."""
-        raise MappingError(
-            f"the {self.method} method maps joint values; keypoint input needs a method that "
-            "takes fingertip positions (fingertip)"
-        )
+    @property
+    def keypoint_fit(self) -> KeypointFit:
+        """The fit of the master to keypoints (built on first use; the master must be the
+        human model, ``human`` or ``human_left``); assign a
+        :class:`~retarget.mappings.keypoint_fit.KeypointFit` of the master to change its
+        options."""
+        if self._keypoint_fit is None:
+            self._keypoint_fit = KeypointFit(self.master)
+        return self._keypoint_fit
+
+    @keypoint_fit.setter
+    def keypoint_fit(self, fit: KeypointFit) -> None:
+        if not isinstance(fit, KeypointFit) or fit.hand.name != self.master.name:
+            raise MappingError(
+                f"keypoint_fit must be a KeypointFit of the master {self.master.name!r}"
+            )
+        self._keypoint_fit = fit
+
+    def check_keypoint_side(self, side: str | None) -> str:
+        """The side of keypoints: ``side`` (left or right) or, for None, the master's; a side
+        the master does not have is a :class:`~retarget.errors.MappingError`."""
+        own = self.master.side if self.master.side in ("left", "right") else "right"
+        if side is None:
+            return own
+        if side not in ("left", "right"):
+            raise MappingError(f"keypoint side must be 'left' or 'right', got {side!r}")
+        if side != own:
+            other = "human_left" if side == "left" else "human"
+            raise MappingError(
+                f"keypoints of a {side} hand drive a {side} master, and {self.master.name!r} "
+                f"is a {own} hand: map from {other!r} (retarget map --from {other})"
+            )
+        return own
+
+    def map_keypoints(
+        self,
+        keypoints: ArrayLike,
+        layout: str | KeypointLayout = "mediapipe",
+        side: str | None = None,
+    ) -> MappingResult:
+        """Map tracked hand keypoints: (k, 3) or (T, k, 3) [m] in ``layout``
+        (:mod:`retarget.mappings.keypoint_layouts`: ``mediapipe``, ``openxr``, ``mano``) of a
+        ``side`` hand (None: the master's). The master's joint angles are fitted to them
+        (:attr:`keypoint_fit`, warm-started from the previous call) and mapped."""
+        self.check_keypoint_side(side)
+        points = to_mediapipe(keypoints, layout)
+        return self.map(self.keypoint_fit.fit(points))
 
     def __call__(self, q_master: ArrayLike) -> FloatArray:
         """Map and return only the slave joint values."""
@@ -71,7 +117,9 @@ class Mapping(ABC):
         return self.master.subspace.to_subspace(self.master.check_frames(q_master))
 
     def reset(self) -> None:
-        """Forget any state carried between frames (warm starts). Stateless mappings: no-op."""
+        """Forget any state carried between frames (warm starts, the keypoint fit's)."""
+        if self._keypoint_fit is not None:
+            self._keypoint_fit.reset()
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}({self.master.name!r} -> {self.slave.name!r})"

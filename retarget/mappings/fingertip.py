@@ -40,6 +40,7 @@ from retarget.mappings.ik_tasks import (
     JointBoxLimit,
     JointRegularizationTask,
 )
+from retarget.mappings.keypoint_layouts import KeypointLayout, to_mediapipe
 from retarget.mappings.keypoints import fingertips
 from retarget.mappings.options import FingertipIKOptions, FingertipOptions, resolve_options
 from retarget.model.descriptor import HUMAN_FINGERS
@@ -473,12 +474,21 @@ class FingertipMapping(Mapping):
             return self.map_keypoints(arr)
         return self.map_tips(self.human_tips(q_master))
 
-    def map_keypoints(self, keypoints: ArrayLike) -> MappingResult:
-        """Map 21 MediaPipe keypoints per frame, (21, 3) or (T, 21, 3) [m]; the hand frame is
-        built from the keypoints with the master hand's side."""
-        side = self.master.side if self.master.side in ("left", "right") else "right"
-        return self.map_tips(fingertips(keypoints, self.fingers, side=side))
+    def map_keypoints(
+        self,
+        keypoints: ArrayLike,
+        layout: str | KeypointLayout = "mediapipe",
+        side: str | None = None,
+    ) -> MappingResult:
+        """Map tracked keypoints per frame, (k, 3) or (T, k, 3) [m] in ``layout``
+        (:mod:`retarget.mappings.keypoint_layouts`), directly through their fingertips (no
+        joint fit); the hand frame is built from the keypoints with the master hand's side
+        (``side``, when given, must be it)."""
+        own = self.check_keypoint_side(side)
+        points = to_mediapipe(keypoints, layout)
+        return self.map_tips(fingertips(points, self.fingers, side=own))
 
     def reset(self) -> None:
         """Start the next frame from the slave's origin again."""
+        super().reset()
         self.ik.reset()

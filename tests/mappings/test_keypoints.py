@@ -217,8 +217,9 @@ def test_cli_bad_keypoints_exit_2_without_output(
     err = capsys.readouterr().err
     assert err.startswith("retarget map: error: ") and match in err
     assert not out.exists()
+    # every method takes keypoints now (the master is fitted to them): the same refusal
     assert main([*argv[:6], "joint", *argv[7:]]) == 2
-    assert "--input-kind keypoints needs --method fingertip" in capsys.readouterr().err
+    assert match in capsys.readouterr().err
     assert not out.exists()
 
 
