@@ -42,6 +42,8 @@ TARGET_ARM_US = 300.0
 TARGET_LIST_S = 1.0
 TARGET_DEMO_MB = 400.0
 TARGET_VIEWER_US = 1e6 / 30
+TARGET_KEYPOINT_FIT_US = 30.0
+TARGET_KEYPOINT_SUBSPACE_US = 40.0
 
 
 @dataclass(frozen=True)
@@ -59,12 +61,13 @@ class Settings:
     quality_stride: int
     quality_slaves: tuple[str, ...] | None  # None: every registered hand
     viewer_frames: int
+    keypoint_calls: int
 
     @classmethod
     def for_mode(cls, quick: bool) -> Settings:
         if quick:
-            return cls(2000, 100_000, 2, 10, 30, 1, 40, 1, 12, ("sdh8", "allegro"), 30)
-        return cls(200_000, 1_000_000, 10, 200, 500, 5, 1, 2, 1, None, 679)
+            return cls(2000, 100_000, 2, 10, 30, 1, 40, 1, 12, ("sdh8", "allegro"), 30, 1000)
+        return cls(200_000, 1_000_000, 10, 200, 500, 5, 1, 2, 1, None, 679, 20_000)
 
 
 def _inputs_for_peers(stride: int) -> tuple[list[tuple[str, Any, Any]], list[str]]:
@@ -193,6 +196,18 @@ def _targets(speed: list[dict[str, Any]], peers: list[dict[str, Any]]) -> list[d
             )
         out.append({"target": f"fingertip faster than dexi-rs at <= error, Allegro, {label}",
                     "measured": measured, "met": met})  # fmt: skip
+    fit = rows("keypoints", "keypoint fit human, one frame")
+    if fit:
+        value = fit[0]["median_us"]
+        out.append({"target": f"keypoint fit one frame median <= {TARGET_KEYPOINT_FIT_US:g} us",
+                    "measured": f"{value:.2f} us", "met": value <= TARGET_KEYPOINT_FIT_US})  # fmt: skip
+    end_to_end = rows("keypoints", "from keypoints")
+    if end_to_end:
+        worst = max(r["median_us"] for r in end_to_end)
+        out.append({"target": f"subspace from keypoints, one frame end to end, median <= "
+                    f"{TARGET_KEYPOINT_SUBSPACE_US:g} us",
+                    "measured": f"{worst:.2f} us (slowest pair)",
+                    "met": worst <= TARGET_KEYPOINT_SUBSPACE_US})  # fmt: skip
     arm = rows("arm")
     if arm:
         worst = max(r["median_us"] for r in arm)
@@ -251,6 +266,8 @@ def run_benchmarks(
     say("speed: subspace")
     rows = speed.subspace_one_frame(("sdh8", "allegro"), s.one_frame_calls)
     rows += speed.subspace_batch(("sdh8", "allegro"), s.batch_frames, s.batch_repeats)
+    say("speed: keypoints")
+    rows += speed.keypoint_rows(("sdh8", "allegro"), s.keypoint_calls)
     say("speed: fingertip, arm")
     rows += speed.fingertip_per_frame(("sdh8", "allegro"), s.fingertip_frames)
     rows += speed.geometric_rows(("sdh8", "allegro"), s.fingertip_frames)

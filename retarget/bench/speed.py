@@ -1,5 +1,5 @@
-"""Our own speed rows: subspace one frame and batch, fingertip per frame, arm-following step,
-start-up, memory. Each row is a :class:`SpeedRow`; a part that cannot run (a module not there
+"""Our own speed rows: subspace one frame and batch, keypoint fit and subspace from keypoints,
+fingertip per frame, arm-following step, start-up, memory. Each row is a :class:`SpeedRow`; a part that cannot run (a module not there
 yet, a failing child process) gives a row whose ``status`` says why."""
 
 from __future__ import annotations
@@ -24,9 +24,10 @@ from retarget.bench.fingertip_adapter import fingertip_available
 from retarget.bench.inputs import demo_recording
 from retarget.bench.report import short_error
 from retarget.bench.timing import best_seconds, run_child, thread_limit, time_calls, time_rounds
-from retarget.io.bundled import demo_wrist_poses_path
+from retarget.io.bundled import demo_wrist_poses_path, mediapipe_sample_path
 from retarget.io.poses import read_pose_stream
 from retarget.mappings.factory import mapping
+from retarget.mappings.keypoint_fit import KeypointFit, motion_report
 from retarget.mappings.options import GeometricOptions
 from retarget.model.registry import load_hand
 from retarget.viewer.pair_viewer import time_updates
@@ -178,6 +179,74 @@ def _cache_home(folder: str) -> Iterator[None]:
             os.environ.pop("XDG_CACHE_HOME", None)
         else:
             os.environ["XDG_CACHE_HOME"] = previous
+
+
+# --------------------------------------------------------------------------- keypoints
+def _fit_fresh(fit: KeypointFit, keypoints: FloatArray) -> FloatArray:
+    """A recording fitted from a fresh start (no warm start or scale from a previous run)."""
+    fit.reset()
+    return fit.fit_frames(keypoints)
+
+
+def keypoint_rows(slaves: tuple[str, ...], calls: int) -> list[SpeedRow]:
+    """Keypoints -> the human model (:class:`~retarget.mappings.keypoint_fit.KeypointFit`) on
+    the bundled MediaPipe sample: one frame at a time as in a live loop (warm-started, cycling
+    through the 621 frames), the batch path, and the subspace method from keypoints end to end
+    (``m.map_keypoints(frame)``: the fit, then the map). The fit row's error column is the mean
+    distance of the fitted model's keypoints (at the operator's scale) to the tracked ones
+    [mm]: the operator's hand against the model's proportions, not a solver residual."""
+    keypoints = np.asarray(np.load(mediapipe_sample_path())["keypoints"], dtype=float)
+    frames = [np.array(k) for k in keypoints]
+    human = load_hand("human")
+    rows: list[SpeedRow] = []
+    try:
+        fit = KeypointFit(human)
+        with thread_limit(1):
+            stats, medians = time_rounds(
+                fit.fit_frame, frames, calls, ROUNDS, warmup=min(calls, 1000)
+            )
+            fit.reset()
+            seconds = best_seconds(functools.partial(_fit_fresh, fit, keypoints), 3)
+        fit.reset()
+        q = fit.fit_frames(keypoints)
+        error = np.linalg.norm(fit.keypoints(q) - fit.aligned(keypoints), axis=-1)
+        motion = motion_report(fit, keypoints, q)
+    except Exception as exc:  # a fit that cannot run is a row saying so
+        return [_failed("keypoint fit", "keypoints", exc, "failed")]
+    rows += [
+        SpeedRow(name="keypoint fit human, one frame (fit_frame, warm-started), MediaPipe sample",
+                 group="keypoints", median_us=stats.median_us, p99_us=stats.p99_us,
+                 error_mm=float(error.mean() * 1e3),
+                 extra={"calls_per_round": stats.calls, "round_medians_us": medians,
+                        "error_max_mm": round(float(error.max() * 1e3), 3),
+                        "operator_scale": round(fit.scale, 4),
+                        "largest_jump_rad": round(motion.largest_jump, 4),
+                        "largest_implied_rad": round(motion.largest_implied, 4),
+                        "jump_ratio": round(motion.ratio, 4)}),
+        SpeedRow(name=f"keypoint fit human, batch of the sample's {len(frames)} frames (fit_frames)",
+                 group="keypoints", value=len(frames) / seconds / 1e3, unit="k frames/s"),
+    ]  # fmt: skip
+    for slave in slaves:
+        name = f"subspace human->{slave} from keypoints, one frame end to end (m.map_keypoints)"
+        try:
+            m = mapping("human", slave)
+            with thread_limit(1):
+                stats, medians = time_rounds(
+                    m.map_keypoints, frames, calls, ROUNDS, warmup=min(calls, 1000)
+                )
+        except Exception as exc:
+            rows.append(_failed(name, "keypoints", exc, "failed"))
+            continue
+        rows.append(
+            SpeedRow(
+                name=name,
+                group="keypoints",
+                median_us=stats.median_us,
+                p99_us=stats.p99_us,
+                extra={"calls_per_round": stats.calls, "round_medians_us": medians},
+            )
+        )
+    return rows
 
 
 # --------------------------------------------------------------------------- fingertip

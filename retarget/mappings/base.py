@@ -104,9 +104,14 @@ class Mapping(ABC):
         (:mod:`retarget.mappings.keypoint_layouts`: ``mediapipe``, ``openxr``, ``mano``) of a
         ``side`` hand (None: the master's). The master's joint angles are fitted to them
         (:attr:`keypoint_fit`, warm-started from the previous call) and mapped."""
-        self.check_keypoint_side(side)
-        points = to_mediapipe(keypoints, layout)
-        return self.map(self.keypoint_fit.fit(points))
+        if side is not None:
+            self.check_keypoint_side(side)
+        fit = self._keypoint_fit if self._keypoint_fit is not None else self.keypoint_fit
+        if layout != "mediapipe" and getattr(layout, "name", None) != "mediapipe":
+            keypoints = to_mediapipe(keypoints, layout)
+        if type(keypoints) is np.ndarray and keypoints.ndim == 2:
+            return self.map(fit.fit_frame(keypoints))  # the live loop's path
+        return self.map(fit.fit(keypoints))
 
     def __call__(self, q_master: ArrayLike) -> FloatArray:
         """Map and return only the slave joint values."""

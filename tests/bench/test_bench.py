@@ -37,6 +37,10 @@ SPEED_ROWS = (
     "subspace human->sdh8, one frame, m(q)",
     "subspace human->allegro, one frame, m(q)",
     "subspace human->allegro, batch of",
+    "keypoint fit human, one frame (fit_frame, warm-started)",
+    "keypoint fit human, batch of the sample's",
+    "subspace human->sdh8 from keypoints, one frame end to end",
+    "subspace human->allegro from keypoints, one frame end to end",
     "fingertip human->sdh8, one frame (mink)",
     "fingertip human->allegro, one frame (mink)",
     "arm following step, ur5+sdh8 (mink)",
@@ -113,7 +117,11 @@ def test_quick_mode_rows_for_peers_and_quality(quick: tuple[dict[str, Any], Path
     assert subspace["status"] == "ok"
     assert subspace["lipschitz"] <= subspace["lipschitz_bound"] + 1e-9
     assert -1 <= subspace["aperture_rho"] <= 1
-    assert {t["target"].split(" ")[0] for t in result["targets"]} >= {"subspace", "batch"}
+    assert {t["target"].split(" ")[0] for t in result["targets"]} >= {
+        "subspace",
+        "batch",
+        "keypoint",
+    }
 
 
 def test_missing_peer_is_reported_in_its_row(monkeypatch: pytest.MonkeyPatch) -> None:
