@@ -301,17 +301,31 @@ def dexi_rs_row(run: PeerRun) -> PeerRow:
 def subspace_row(
     label: str, hand: Hand, q_human: FloatArray | None, targets: FloatArray, repeats: int
 ) -> PeerRow:
-    """Our subspace mapping human -> Allegro (needs human joint angles)."""
+    """Our subspace mapping human -> Allegro, from human joint angles (T, 23) or from tracked
+    keypoints (T, 21, 3), to which the human model is fitted first (``m.map_keypoints``, one
+    frame at a time, warm-started)."""
     method = "retarget subspace"
     if q_human is None:
         return PeerRow(
             input=label,
             method=method,
-            status="n/a: the subspace mapping takes joint angles, this input has keypoints only",
+            status="n/a: the input has neither joint angles nor keypoints",
         )
 
     m = mapping("human", hand)
     frames = [np.array(q) for q in q_human]
+    note = "not a fingertip objective: its error is shown for reference"
+    if q_human.ndim == 3:
+        return _row(
+            label,
+            method,
+            hand,
+            lambda t: m.map_keypoints(frames[t]).q,
+            m.reset,
+            targets,
+            repeats,
+            note=f"{note}; the human model fitted to the keypoints first (keypoint_fit)",
+        )
     return _row(
         label,
         method,
@@ -320,7 +334,7 @@ def subspace_row(
         m.reset,
         targets,
         repeats,
-        note="not a fingertip objective: its error is shown for reference",
+        note=note,
     )
 
 
@@ -348,7 +362,8 @@ def peer_rows(
     skip_peers: bool = False,
 ) -> tuple[list[PeerRow], dict[str, Any]]:
     """All rows for every input (label, fingertip vectors (T, 4, 3) [m] for FINGERS in the
-    hand frame, human joint angles (T, 23) or None), and the config used."""
+    hand frame, the human input: joint angles (T, 23), keypoints (T, 21, 3) [m] or None), and
+    the config used."""
     hand = load_hand(SLAVE)
     rows: list[PeerRow] = []
     with tempfile.TemporaryDirectory(prefix="retarget-bench-") as tmp:

@@ -82,7 +82,7 @@ def _inputs_for_peers(stride: int) -> tuple[list[tuple[str, Any, Any]], list[str
             (
                 f"MediaPipe keypoints ({len(keypoints)} frames)",
                 keypoint_vectors(keypoints, FINGERS),
-                None,
+                keypoints,  # the subspace row fits the human model to them
             )
         )
     else:
