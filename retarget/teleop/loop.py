@@ -417,6 +417,7 @@ class TeleopLoop:
             t_master=self._t_master,
             state=self.safety.state,
             q_arm=self._q_arm,
+            wrist=self._wrist,
         )
         for sink in self.sinks:
             sink.send(out)

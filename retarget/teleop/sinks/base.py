@@ -28,7 +28,9 @@ class Command:
     ``stamp``: wall time it was issued [s, time.time()]; ``q_master``: the master frame it
     came from (after the input guard; None before the first good frame); ``t_master``: its
     subspace coordinates (3,) or None; ``state``: the watchdog state (live / hold / safe);
-    ``q_arm``: arm joint command when following a wrist (else None).
+    ``q_arm``: arm joint command when following a wrist (else None); ``wrist``: the latest
+    accepted wrist pose ``T_world_wrist`` (4, 4) [m] (None before the first; the same array
+    object until a new pose is accepted).
     """
 
     q: FloatArray
@@ -38,6 +40,7 @@ class Command:
     t_master: FloatArray | None
     state: str
     q_arm: FloatArray | None = None
+    wrist: FloatArray | None = None
 
 
 class Sink(ABC):
