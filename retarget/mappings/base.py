@@ -11,9 +11,10 @@ the fingertip method uses the keypoints' fingertips directly.
 
 from __future__ import annotations
 
+import functools
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -47,9 +48,26 @@ class Mapping(ABC):
     """A master -> slave mapping; subclasses set :attr:`method` and :attr:`options_type` (the
     frozen dataclass of its options, :mod:`retarget.mappings.options`) and implement
     :meth:`map`. Each mapping keeps its own mutable state (kinematics data, warm starts), so
-    mappings of the same hands never share it."""
+    mappings of the same hands never share it. :meth:`reset` always forgets the keypoint
+    fit's state too: a subclass's own ``reset`` is extended to do so (it need not call
+    ``super().reset()`` for it)."""
 
     method: ClassVar[str] = ""
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        own = cls.__dict__.get("reset")
+        if own is None or getattr(own, "_resets_keypoint_fit", False):
+            return
+
+        @functools.wraps(own)
+        def reset(self: Mapping, *args: Any, **kw: Any) -> Any:
+            result = own(self, *args, **kw)
+            self._reset_keypoint_fit()
+            return result
+
+        reset._resets_keypoint_fit = True  # type: ignore[attr-defined]
+        cls.reset = reset  # type: ignore[method-assign]
 
     def __init__(self, master: Hand, slave: Hand) -> None:
         self.master = master
@@ -123,8 +141,12 @@ class Mapping(ABC):
 
     def reset(self) -> None:
         """Forget any state carried between frames (warm starts, the keypoint fit's)."""
-        if self._keypoint_fit is not None:
-            self._keypoint_fit.reset()
+        self._reset_keypoint_fit()
+
+    def _reset_keypoint_fit(self) -> None:
+        fit = getattr(self, "_keypoint_fit", None)
+        if fit is not None:
+            fit.reset()
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}({self.master.name!r} -> {self.slave.name!r})"

@@ -27,27 +27,35 @@ fingertip frames.
    themselves come from bone directions and do not depend on it.
 3. *Palm arch*: the angle about the arch axis between the model's little-finger MCP and the
    scaled keypoint.
-4. *Fingers*, closed form: the abduction from the direction across the palm along which the
-   finger's bones lie (the principal axis of the bones projected on the palm plane, so a
-   curled finger still tells it; a finger pointing straight out of the palm keeps the previous
-   frame's), each flexion the angle between consecutive bones projected on the finger's flexion
-   plane (the little finger's bones first turned back by the arch).
+4. *Fingers*, closed form: the abduction from the proximal (MCP) bone's direction across the
+   palm (its y-z part; as the finger flexes toward the palm normal and that part shrinks
+   below 30 % of the bone, the distal bones, turned to point away from the wrist, count in;
+   a finger pointing straight out of the palm keeps the previous frame's abduction), each
+   flexion the angle between consecutive bones projected on the finger's flexion plane (the
+   little finger's bones first turned back by the arch).
 5. *Thumb*: its MCP and IP flexions are closed form (the bone angles in the metacarpal's
    flexion plane); its two base angles (rotation, abduction) come from the metacarpal's
    direction and the thumb's flexion plane: ``iterations`` damped Gauss-Newton steps on the
    keypoints of the thumb (each bone's vector at the model's length, so that an operator's
-   longer or shorter thumb segments do not bend the fit), warm-started from the previous
-   frame, pulled toward it by ``smoothing`` (the thumb's rotation is barely visible when its
-   metacarpal points along the rotation axis, which tracked hands often do) and weakly toward
-   the model's origin, each step at most ``max_step`` and within the limits. The first frame,
-   and any frame the tracked solution fits worse than ``relock`` [m] where the closed-form
-   solution (the two exact solutions for the metacarpal direction) does twice as well, starts
-   from the closed form instead.
+   longer or shorter thumb segments do not bend the fit; the flexions eliminated in closed
+   form), warm-started from the previous frame, pulled toward it by ``smoothing`` (the
+   thumb's rotation is barely visible when its metacarpal points along the rotation axis,
+   which tracked hands often do) and weakly toward the model's origin, each step at most
+   ``max_step`` and within the limits. The closed form (the two exact solutions for the
+   metacarpal's direction, Paden-Kahan subproblem 2) starts the first frame after a reset,
+   and is tried whenever the tracked fit is lost (its bone error above ``relock`` [m], or four
+   times the previous frame's and more than (0.5 mm)^2 in squared error): it is taken when
+   its squared error is under a quarter of the tracked one's.
 
 Every angle is clipped to the model's limits; the wrist joints stay at 0 (the keypoints give
-the hand frame, not the forearm). One frame costs about 20 us (:meth:`KeypointFit.fit_frame`,
-the live loop's path); :meth:`KeypointFit.fit_frames` fits a recording with the alignment,
-arch and fingers vectorised and gives the same values.
+the hand frame, not the forearm). The keypoints' own positions are not matched (bone
+directions are): on the bundled MediaPipe sample the fitted model's keypoints, at the
+operator's scale, lie 12 mm from the tracked ones on average (the operator's proportions
+and the tracker's non-rigid palm against the model's). One frame costs about 24 us
+(:meth:`KeypointFit.fit_frame`, the live loop's path, Python floats where numpy's per-call
+cost would dominate); :meth:`KeypointFit.fit_frames` fits a recording with the alignment,
+scale, arch and fingers vectorised and the thumb frame by frame (it is warm-started), giving
+the same values.
 """
 
 from __future__ import annotations

@@ -265,3 +265,16 @@ def test_cli_keypoint_errors(
     assert main([*argv[:2], "sdh8", *argv[3:], "--input-kind", "keypoints"]) == 2
     assert "keypoints are fitted to the human hand model" in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_a_left_hand_drives_a_left_master(sample: np.ndarray) -> None:
+    """Keypoints of a left hand (the sample mirrored) through human_left give the slave the
+    same values as the right hand's through human; a fingertip mapping checks the side too."""
+    left = sample[:30] * np.array([1.0, -1.0, 1.0])
+    right_q = retarget.mapping("human", "sdh8").map_keypoints(sample[:30]).q
+    left_q = retarget.mapping("human_left", "sdh8").map_keypoints(left, side="left").q
+    np.testing.assert_allclose(left_q, right_q, atol=1e-9)
+    tips = retarget.mapping("human_left", "allegro_left", method="fingertip")
+    assert tips.map_keypoints(left, side="left").q.shape == (30, 16)
+    with pytest.raises(MappingError, match=r"'human_left' is a left hand: map from 'human'"):
+        tips.map_keypoints(sample[:2], side="right")
