@@ -493,11 +493,13 @@ class KeypointFit:
             # bones (each turned to point away from the wrist) counting in as it shrinks
             vy, vz = b1y, b1z
             across = b1y * b1y + b1z * b1z
-            along = across + b1x * b1x
+            along = across + b1x * b1x + 1e-30  # a bone of no length: degenerate below
             weight = 1.0 - across / (_PROXIMAL * _PROXIMAL * along)
             if weight > 0.0:
                 for by, bz, bx in ((b2y, b2z, b2x), (b3y, b3z, b3x)):
-                    soft = weight * bz / sqrt(bz * bz + 0.04 * (bx * bx + by * by + bz * bz))
+                    soft = (
+                        weight * bz / sqrt(bz * bz + 0.04 * (bx * bx + by * by + bz * bz) + 1e-30)
+                    )
                     vy += soft * by
                     vz += soft * bz
             if vy * vy + vz * vz > _DEGENERATE * _DEGENERATE * along:
@@ -727,10 +729,10 @@ class KeypointFit:
         sign = np.array(self._abduction_sign)
         joints = np.array(self._finger_joints)  # (4, 4)
         across = By[..., 0] ** 2 + Bz[..., 0] ** 2
-        along = across + Bx[..., 0] ** 2
+        along = across + Bx[..., 0] ** 2 + 1e-30
         weight = np.maximum(1.0 - across / (_PROXIMAL * _PROXIMAL * along), 0.0)
-        lengths = np.sqrt(Bx[..., 1:] ** 2 + By[..., 1:] ** 2 + Bz[..., 1:] ** 2)
-        soft = weight[..., None] * Bz[..., 1:] / np.sqrt(Bz[..., 1:] ** 2 + 0.04 * lengths**2)
+        lengths2 = Bx[..., 1:] ** 2 + By[..., 1:] ** 2 + Bz[..., 1:] ** 2
+        soft = weight[..., None] * Bz[..., 1:] / np.sqrt(Bz[..., 1:] ** 2 + 0.04 * lengths2 + 1e-30)
         vy = By[..., 0] + (soft * By[..., 1:]).sum(-1)
         vz = Bz[..., 0] + (soft * Bz[..., 1:]).sum(-1)
         ab = np.clip(sign * np.arctan2(vy, vz), lower[joints[:, 0]], upper[joints[:, 0]])
@@ -755,7 +757,8 @@ class KeypointFit:
         q[:, joints[:, 3]] = np.clip(f23[..., 1], lower[joints[:, 3]], upper[joints[:, 3]])
         # thumb, frame by frame
         bones = np.diff(X[:, list(THUMB_POINTS)], axis=1)
-        bones /= np.linalg.norm(bones, axis=-1, keepdims=True)
+        norms = np.linalg.norm(bones, axis=-1, keepdims=True)
+        bones = np.where(norms >= 1e-12, bones / np.maximum(norms, 1e-12), 0.0)  # as _unit_list
         idx = self._thumb_joint_index
         for t, D in enumerate(bones.tolist()):
             q[t, idx] = self._fit_thumb(D)

@@ -4,6 +4,7 @@ texts (seeded, fast)."""
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -278,3 +279,22 @@ def test_a_left_hand_drives_a_left_master(sample: np.ndarray) -> None:
     assert tips.map_keypoints(left, side="left").q.shape == (30, 16)
     with pytest.raises(MappingError, match=r"'human_left' is a left hand: map from 'human'"):
         tips.map_keypoints(sample[:2], side="right")
+
+
+def test_collapsed_bones_give_finite_angles(sample: np.ndarray) -> None:
+    """A tracker that puts two keypoints on top of each other (a bone of no length) yields
+    finite angles within the limits, the same from both paths, without a warning."""
+    hand = retarget.load_hand("human")
+    frames = sample[:4].copy()
+    frames[1, 6] = frames[1, 5]  # index PIP on its MCP
+    frames[2, 2] = frames[2, 1]  # thumb MCP on its CMC
+    frames[3, 18:] = frames[3, 17]  # the little finger collapsed onto its MCP
+    fit = KeypointFit(hand)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        batch = fit.fit_frames(frames)
+        fit.reset()
+        single = np.array([fit.fit_frame(k) for k in frames])
+    np.testing.assert_allclose(batch, single, atol=1e-9)
+    assert np.all(np.isfinite(batch))
+    assert np.all(batch >= hand.lower) and np.all(batch <= hand.upper)
