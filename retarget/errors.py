@@ -93,6 +93,19 @@ def quote(value: object, limit: int = QUOTE_CHARS) -> str:
     return text
 
 
+def plain(name: str, limit: int = 60) -> str:
+    """A name for a list in a message: as it is when it is printable and short, else quoted
+    (a newline or a control character never reaches a message raw)."""
+    if name.isprintable() and 0 < len(name) <= limit and name.strip() == name:
+        return name
+    return quote(name, limit)
+
+
+def plain_list(names: Iterable[str], limit: int = 10) -> str:
+    """``choice_list`` of :func:`plain` names: at most ``limit`` of them, then the count."""
+    return choice_list([plain(n) for n in names], limit)
+
+
 class RetargetError(Exception):
     """Root of every error raised on bad user input or configuration.
 

@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from retarget.arrays import check_points
-from retarget.errors import InputError, RecordingError, quote, shorten
+from retarget.errors import InputError, RecordingError, plain_list, quote, shorten
 from retarget.io.limits import MAX_NUMBER, check_array_kind, label_of, read_npz_arrays
 
 FloatArray = NDArray[np.float64]
@@ -52,7 +52,7 @@ def read_keypoints(path: str | Path, points: int = KEYPOINTS) -> KeypointRecordi
     if "keypoints" not in arrays:
         raise RecordingError(
             f"{source}: a keypoint recording needs an array 'keypoints' (T, {points}, 3) "
-            f"(and optionally 'time'); it has {shorten(', '.join(keys) or 'none', 200)}"
+            f"(and optionally 'time'); it has {shorten(plain_list(keys) or 'none', 300)}"
         )
     raw = arrays["keypoints"]
     check_array_kind(raw, "fiub", RecordingError, source, "keypoints", "numbers [m]")

@@ -21,7 +21,7 @@ from typing import Protocol, TextIO
 import numpy as np
 from numpy.typing import NDArray
 
-from retarget.errors import RecordingError, choice_list, quote, shorten
+from retarget.errors import RecordingError, choice_list, plain_list, quote, shorten
 from retarget.io.files import atomic_path, check_writable
 from retarget.io.limits import (
     MAX_DATA_BYTES,
@@ -92,9 +92,9 @@ class Recording:
         if missing or extra:
             parts = []
             if missing:
-                parts.append(f"missing joints {choice_list(missing, 10)}")
+                parts.append(f"missing joints {plain_list(missing)}")
             if extra:
-                parts.append(f"unknown joints {choice_list(extra, 10)}")
+                parts.append(f"unknown joints {plain_list(extra)}")
             raise RecordingError(
                 f"{source}: columns do not match hand {hand.name!r}: "
                 f"{shorten('; '.join(parts), 600)}; expected the joints "
@@ -155,7 +155,7 @@ def check_header(row: list[str], source: str) -> list[str]:
     dupes = duplicates(header)
     if dupes:
         raise RecordingError(
-            f"{source}: header names columns twice: {shorten(', '.join(dupes), 200)}"
+            f"{source}: header names columns twice: {shorten(plain_list(dupes), 300)}"
         )
     if any(h == "" for h in header):
         raise RecordingError(f"{source}: header has an empty column name")
@@ -300,7 +300,7 @@ def read_npz(path: Path) -> Recording:
     if not {"q", "joint_names"} <= set(arrays):
         raise RecordingError(
             f"{source}: an NPZ recording needs arrays 'q' and 'joint_names' "
-            f"(and optionally 'time'); it has {shorten(', '.join(keys) or 'none', 200)}"
+            f"(and optionally 'time'); it has {shorten(plain_list(keys) or 'none', 300)}"
         )
     check_array_kind(arrays["q"], "fiub", RecordingError, source, "q", "numbers")
     names = _names(arrays["joint_names"], source)
@@ -316,7 +316,7 @@ def read_npz(path: Path) -> Recording:
     dupes = duplicates(names)
     if dupes:
         raise RecordingError(
-            f"{source}: 'joint_names' names joints twice: {shorten(', '.join(dupes), 200)}"
+            f"{source}: 'joint_names' names joints twice: {shorten(plain_list(dupes), 300)}"
         )
     if q.shape[0] == 0:
         raise RecordingError(f"{source}: no frames ('q' has 0 rows)")

@@ -24,7 +24,7 @@ import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
 
-from retarget.errors import XmlImportError, quote, shorten
+from retarget.errors import XmlImportError, plain_list, quote, shorten
 from retarget.io.files import atomic_path
 from retarget.io.limits import (
     MAX_TEXT_BYTES,
@@ -299,7 +299,7 @@ def import_xml(
         if len(actuated) != model.n:
             raise XmlImportError(
                 f"{source}: Dimensions={model.n} but {label_of(urdf_path.name)} has "
-                f"{len(actuated)} actuated joints ({shorten(', '.join(actuated), 400)})"
+                f"{len(actuated)} actuated joints ({shorten(plain_list(actuated, 40), 400)})"
             )
         if model.names:
             joints = [model.names.get(k, "") for k in range(model.n)]
@@ -308,7 +308,7 @@ def import_xml(
                 raise XmlImportError(
                     f"{source}: Joint_Names {quote(unknown)} are not joints of "
                     f"{label_of(urdf_path.name)}; its actuated joints: "
-                    f"{shorten(', '.join(actuated), 400)}"
+                    f"{shorten(plain_list(actuated, 40), 400)}"
                 )
         else:
             joints = actuated
@@ -332,7 +332,7 @@ def import_xml(
     dupes = duplicates(joints)
     if dupes:
         raise XmlImportError(
-            f"{source}: Joint_Names names joints twice: {shorten(', '.join(dupes), 200)}"
+            f"{source}: Joint_Names names joints twice: {shorten(plain_list(dupes), 300)}"
         )
     scaled = {k: v * scale for k, v in model.origin.items()}
     origin = _origin_inside(

@@ -416,3 +416,30 @@ def test_recover_trims_a_cut_off_csv_line(tmp_path: Path) -> None:
     with pytest.raises(RecordingError, match=r"journal holds no complete frame"):
         journal_path(tmp_path / "e.npz").write_text("time,a\n")
         recover_recording(tmp_path / "e.npz")
+
+
+def test_names_with_newlines_never_break_the_line(tmp_path: Path) -> None:
+    """Found by the fuzzer: a quoted header name with a newline went into a message raw."""
+    path = tmp_path / "r.csv"
+    path.write_text('"0\n0","0\n0"\n1,2\n')
+    with pytest.raises(RecordingError, match=r"header names columns twice: '0\\n0'") as caught:
+        read_recording(path)
+    one_short_line(caught.value)
+    path.write_text('"a\nb",c\n1,2\n')
+    with pytest.raises(
+        RecordingError, match=r"missing joints d; unknown joints 'a\\nb';"
+    ) as caught:
+        read_recording(path).for_hand(_Hand())
+    one_short_line(caught.value)
+    buffer = io.BytesIO()
+    with zipfile.ZipFile(buffer, "w") as archive:
+        archive.writestr("\neypoints.npy", npz_member(np.zeros((1, 21, 3))))
+    (tmp_path / "kp.npz").write_bytes(buffer.getvalue())
+    with pytest.raises(RecordingError, match=r"it has '\\neypoints'") as caught:
+        read_keypoints(tmp_path / "kp.npz")
+    one_short_line(caught.value)
+
+
+class _Hand:
+    name = "h"
+    joint_names = ("c", "d")

@@ -273,3 +273,11 @@ def test_a_descriptor_written_back_reads_the_same(tmp_path: Path) -> None:
         tomllib.loads(descriptor_to_toml(descriptor)), source=descriptor.source
     )
     assert again == descriptor and "\n" in again.description
+
+
+def test_layout_column_names_with_newlines_are_quoted(tmp_path: Path) -> None:
+    """Found by the fuzzer: a column name with a newline went raw into the list of columns."""
+    text = LAYOUT.replace('["a"]', '["a\\nb", "c"]') + "[joints]\nindex_mcp = { column = 'x' }\n"
+    with pytest.raises(LayoutError, match=r"columns: 'a\\nb', c") as caught:
+        load_layout(write(tmp_path, "l.toml", text))
+    short(caught.value)

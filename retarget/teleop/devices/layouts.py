@@ -34,8 +34,8 @@ from numpy.typing import ArrayLike, NDArray
 from retarget.errors import (
     DeviceDataError,
     LayoutError,
-    choice_list,
     close_matches,
+    plain_list,
     quote,
     shorten,
 )
@@ -122,7 +122,7 @@ class DeviceLayout:
                     hint = close_matches(column, self.columns) if len(column) < 100 else ""
                     raise LayoutError(
                         f"{where}: unknown column {quote(column, 80)}{hint}; columns: "
-                        f"{shorten(choice_list(self.columns), 600)}"
+                        f"{shorten(plain_list(self.columns, 40), 600)}"
                     )
             if number_in_range(spec.scale) is None or number_in_range(spec.offset) is None:
                 raise LayoutError(f"{where}: scale and offset must be {NUMBER_RANGE}")
@@ -142,9 +142,9 @@ class DeviceLayout:
         if missing or extra:
             parts = []
             if missing:
-                parts.append(f"joints missing from the layout: {choice_list(missing)}")
+                parts.append(f"joints missing from the layout: {plain_list(missing, 40)}")
             if extra:
-                parts.append(f"joints the hand does not have: {choice_list(extra)}")
+                parts.append(f"joints the hand does not have: {plain_list(extra, 40)}")
             raise LayoutError(
                 f"{label_of(self.source)}: layout {quote(self.name, 60)} does not fit the hand's "
                 f"joints: {shorten('; '.join(parts), 600)}; give every joint of "
