@@ -1,7 +1,7 @@
 """The live loop under a flood of poison messages (issue 13's done-when, the long run).
 
     python benchmarks/poison.py [--seconds 30] [--rate 1000] [--valid-rate 1000]
-        [--poison-rate 1000] [--output benchmarks/results/poison.json]
+        [--poison-rate 1000] [--realtime PRIO] [--output benchmarks/results/poison.json]
 
 A publisher process (this script with ``--serve``) sends valid glove frames of the ``human``
 hand at ``--valid-rate`` [Hz] and, in the second run, ``--poison-rate`` poison messages per
@@ -15,7 +15,8 @@ target and the baseline, latency (frame stamp -> command) and compute per tick, 
 states, the longest stretch out of the live state and the longest gap between good frames
 (both after the first good frame), the poison counted by reason, reconnects, and RSS.
 Done when: the poisoned run keeps >= 95 % of its rate and never leaves the live state for as
-long as the watchdog's ``stale_after``.
+long as the watchdog's ``stale_after``. ``--realtime PRIO`` runs the loop with SCHED_FIFO
+(``retarget teleop --realtime``; root or CAP_SYS_NICE), for a machine busy with other work.
 """
 
 from __future__ import annotations
@@ -182,6 +183,7 @@ def one_run(args: argparse.Namespace, poison_hz: float) -> dict[str, Any]:
             source=f"zmq://{endpoint.removeprefix('tcp://')}",
             rate=args.rate,
             duration=args.seconds,
+            realtime=args.realtime,
         )
         session = build_session(options, [watch])
         rss_before = rss_mb()
@@ -234,6 +236,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--rate", type=float, default=1000.0, help="loop rate [Hz]")
     parser.add_argument("--valid-rate", type=float, default=1000.0, help="glove frames [Hz]")
     parser.add_argument("--poison-rate", type=float, default=1000.0, help="poison messages per s")
+    parser.add_argument("--realtime", type=int, default=None, metavar="PRIO", help="SCHED_FIFO")
     parser.add_argument("--output", type=Path, default=RESULTS / "poison.json")
     parser.add_argument("--serve", nargs=5, metavar="ARG", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
@@ -261,6 +264,7 @@ def main(argv: list[str] | None = None) -> int:
             "rate_hz": args.rate,
             "valid_rate_hz": args.valid_rate,
             "poison_per_s": args.poison_rate,
+            "realtime_priority": args.realtime,
             "seed": SEED,
         },
         "baseline": baseline,

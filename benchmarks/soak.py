@@ -1,6 +1,6 @@
 """A soak of the live loop: a replay source and a recording at 1 kHz for minutes on end.
 
-    python benchmarks/soak.py [--minutes 10] [--rate 1000] [--slave sdh8]
+    python benchmarks/soak.py [--minutes 10] [--rate 1000] [--slave sdh8] [--realtime PRIO]
         [--output benchmarks/results/soak.json] [--keep DIR]
 
 The session ``retarget teleop --to sdh8 --source replay:DEMO --record run.csv --rate 1000``
@@ -10,7 +10,9 @@ latency (frame -> command) p50, p99 and max [ms], compute per tick p99 and max [
 process's RSS [MB]; for the run: the loop's own statistics, RSS at the start and the end,
 and the recording read back (rows must equal ticks). Printed and written as JSON (default
 ``benchmarks/results/soak.json``); the recording goes to a temporary folder and is deleted
-unless ``--keep DIR``.
+unless ``--keep DIR``. ``--realtime PRIO`` runs the loop with SCHED_FIFO at that priority
+(``retarget teleop --realtime``; needs root or CAP_SYS_NICE), which keeps the rate on a
+machine busy with other work.
 """
 
 from __future__ import annotations
@@ -127,6 +129,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--slave", default="sdh8", help="the slave hand (master: human)")
     parser.add_argument("--output", type=Path, default=RESULTS / "soak.json")
     parser.add_argument("--keep", type=Path, default=None, help="keep the recording in DIR")
+    parser.add_argument("--realtime", type=int, default=None, metavar="PRIO", help="SCHED_FIFO")
     args = parser.parse_args(argv)
     started = time.time()
     folder = Path(tempfile.mkdtemp(prefix="retarget-soak-")) if args.keep is None else args.keep
@@ -136,7 +139,11 @@ def main(argv: list[str] | None = None) -> int:
     recording = read_recording(demo_recording_path())
     source = ReplaySource(recording, human, speed=0, loop=True)
     options = SessionOptions(
-        slave=args.slave, rate=args.rate, duration=args.minutes * MINUTE_S, record=record
+        slave=args.slave,
+        rate=args.rate,
+        duration=args.minutes * MINUTE_S,
+        record=record,
+        realtime=args.realtime,
     )
     session = build_session(options, source=source)
     minutes = Minutes(session.loop)
@@ -159,6 +166,7 @@ def main(argv: list[str] | None = None) -> int:
             "source": f"replay:{demo_recording_path().name} (loop, one frame per tick, "
             f"{len(recording.q)} frames)",
             "record": "csv",
+            "realtime_priority": args.realtime,
         },
         "per_minute": minutes.rows,
         "run": {
