@@ -9,9 +9,16 @@ from typing import Any
 
 from retarget.cli.common import add_command
 from retarget.errors import MappingError, quote
+from retarget.io.bags import (
+    JOINT_STATES_TOPIC,
+    check_output_recording_or_bag,
+    is_bag,
+    read_recording_or_bag,
+    write_recording_or_bag,
+)
 from retarget.io.files import check_writable, refuse_overwriting
 from retarget.io.keypoints import read_keypoints
-from retarget.io.recording import Recording, check_output_recording, read_recording, write_recording
+from retarget.io.recording import Recording
 from retarget.mappings.factory import METHODS, mapping
 from retarget.mappings.keypoint_layouts import LAYOUTS, layout_named
 from retarget.model.contact import DEFAULT_TOLERANCE_MM, contact_report
@@ -29,7 +36,10 @@ def register(subparsers: Any) -> None:
             "Map a recording from a master hand onto a slave hand.\n\n"
             "Recordings are CSV with a header row of joint names (an optional leading 'time' "
             "column is carried through) or .npz (arrays q, joint_names, optional time); "
-            "radians (metres for prismatic joints). The output format follows its extension.\n\n"
+            "radians (metres for prismatic joints); or a ROS 2 bag (.mcap) of "
+            "sensor_msgs/msg/JointState messages (--topic; joints by name, times from the "
+            "header stamps). The output format follows its extension (.mcap: JointState on "
+            "--output-topic).\n\n"
             "Methods: subspace (the paper's teleoperation subspace), joint (a per-pair table "
             "of joint copies with sign, scale, offset), fingertip (human fingertips relative to "
             "the wrist, scaled, solved with IK on the slave), geometric (measured spread, "
@@ -41,8 +51,19 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument("--from", dest="master", required=True, metavar="MASTER", help="master hand")
     p.add_argument("--to", dest="slave", required=True, metavar="SLAVE", help="slave hand")
-    p.add_argument("--input", required=True, metavar="IN", help="recording (.csv or .npz)")
-    p.add_argument("--output", required=True, metavar="OUT", help="output (.csv or .npz)")
+    p.add_argument("--input", required=True, metavar="IN", help="recording (.csv, .npz or .mcap)")
+    p.add_argument("--output", required=True, metavar="OUT", help="output (.csv, .npz or .mcap)")
+    p.add_argument(
+        "--topic",
+        metavar="T",
+        help="a .mcap input's sensor_msgs/msg/JointState topic (default: its only one)",
+    )
+    p.add_argument(
+        "--output-topic",
+        metavar="T",
+        default=None,
+        help=f"a .mcap output's JointState topic (default {JOINT_STATES_TOPIC})",
+    )
     p.add_argument(
         "--method",
         default="subspace",
@@ -106,7 +127,11 @@ def register(subparsers: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Map the recording and write the output atomically."""
-    output = check_output_recording(args.output, force=args.force)
+    output = check_output_recording_or_bag(args.output, force=args.force)
+    if args.topic is not None and not is_bag(args.input):
+        raise MappingError(f"--topic applies to a ROS 2 bag input (.mcap), not {args.input}")
+    if args.output_topic is not None and not is_bag(output):
+        raise MappingError(f"--output-topic applies to a .mcap output, not {args.output}")
     options: dict[str, Any] = {}
     if args.scale is not None:
         if args.method != "fingertip":
@@ -122,6 +147,8 @@ def run(args: argparse.Namespace) -> int:
         raise MappingError(
             f"--table applies to --method joint only (the method is {args.method!r})"
         )
+    if args.input_kind == "keypoints" and args.topic is not None:
+        raise MappingError("--topic applies to --input-kind joints only")
     if args.input_kind != "keypoints":
         for flag, value in (("--keypoint-layout", args.keypoint_layout), ("--side", args.side)):
             if value is not None:
@@ -159,7 +186,7 @@ def run(args: argparse.Namespace) -> int:
         start = time.perf_counter()
         result = m.map_keypoints(keypoints.keypoints, layout=layout, side=args.side)
     else:
-        recording = read_recording(args.input)
+        recording = read_recording_or_bag(args.input, args.topic)
         if recording.notice:
             print(f"note: {recording.notice}")
         q = recording.for_hand(m.master)
@@ -167,9 +194,10 @@ def run(args: argparse.Namespace) -> int:
         start = time.perf_counter()
         result = m.map(q)
     elapsed = time.perf_counter() - start
-    write_recording(
+    write_recording_or_bag(
         output,
         Recording(q=result.q, joint_names=m.slave.joint_names, time=times),
+        topic=args.output_topic or JOINT_STATES_TOPIC,
         force=args.force,
     )
     print(

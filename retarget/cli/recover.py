@@ -6,6 +6,7 @@ import argparse
 from typing import Any
 
 from retarget.cli.common import add_command
+from retarget.io.bags import is_bag, recover_bag
 from retarget.io.recorder import recover_recording
 
 
@@ -20,12 +21,17 @@ def register(subparsers: Any) -> None:
             "FILE.npz: while recording, the frames go to the journal FILE.npz.journal.csv; "
             "they are written to FILE.npz (a cut-off last line dropped) and the journal is "
             "removed. When FILE.npz exists too, --force replaces it with the journal's frames. "
-            "FILE.csv: a cut-off last line is removed. A complete recording is left as it is. "
+            "FILE.csv: a cut-off last line is removed. FILE.mcap (a ROS 2 bag): every whole "
+            "message is written again with the summary and indexes that the killed recorder "
+            "did not write, so that every reader takes it. A complete recording is left as it "
+            "is. "
             "Readers (retarget map, replay sources) already read an unfinished FILE.npz from "
             "its journal, with a note."
         ),
     )
-    p.add_argument("file", metavar="FILE", help="the recording (.npz, its .journal.csv, or .csv)")
+    p.add_argument(
+        "file", metavar="FILE", help="the recording (.npz, its .journal.csv, .csv or .mcap)"
+    )
     p.add_argument(
         "--force",
         action="store_true",
@@ -37,5 +43,8 @@ def register(subparsers: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Recover the recording and say what was done."""
-    print(recover_recording(args.file, force=args.force).describe())
+    if is_bag(args.file):
+        print(recover_bag(args.file, force=args.force).describe())
+    else:
+        print(recover_recording(args.file, force=args.force).describe())
     return 0

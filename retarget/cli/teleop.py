@@ -46,7 +46,10 @@ Wrist poses for --arm: --pose-source replay:POSES.csv | synthetic | zmq://HOST:P
 
 Runs until --duration seconds, the end of a replay, or Ctrl-C / SIGTERM; the recording is
 flushed in chunks while running and finished on stop, with the loop statistics saved as
-FILE.stats.json.
+FILE.stats.json. A .mcap recording is a ROS 2 bag: sensor_msgs/msg/JointState on
+/retarget/input/joint_states (the operator) and /retarget/joint_states (the commands, arm joints
+first with --arm), geometry_msgs/msg/PoseStamped on /retarget/wrist_pose, stamped with wall
+time; after a kill, `retarget recover FILE.mcap` writes its summary.
 """
 
 
@@ -71,8 +74,15 @@ def register(subparsers: Any) -> None:
     p.add_argument("--replay-speed", type=float, default=1.0, help="replay speed (0 = per tick)")
     p.add_argument("--rate", type=float, default=100.0, help="loop rate [Hz] (default 100)")
     p.add_argument("--duration", type=float, help="stop after this many seconds")
-    p.add_argument("--record", metavar="FILE", help="record the commands (.csv or .npz)")
-    p.add_argument("--record-input", metavar="FILE", help="record the master frames too")
+    p.add_argument(
+        "--record",
+        metavar="FILE",
+        help="record the commands (.csv or .npz); .mcap: a ROS 2 bag of the input, the commands "
+        "and the wrist poses (the extra 'ros')",
+    )
+    p.add_argument(
+        "--record-input", metavar="FILE", help="record the master frames too (.csv, .npz, .mcap)"
+    )
     p.add_argument("--publish", metavar="ADDR", help="publish commands on ZeroMQ (tcp://*:5556)")
     p.add_argument("--view", action="store_true", help="show master and slave in meshcat")
     p.add_argument("--view-host", default="127.0.0.1", help="meshcat host (default 127.0.0.1)")

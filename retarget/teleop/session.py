@@ -31,6 +31,8 @@ from typing import TYPE_CHECKING, TextIO
 
 from retarget.arm.follower import ArmFollower
 from retarget.errors import RecordingError, TeleopError
+from retarget.io.bags import SUFFIX as BAG_SUFFIX
+from retarget.io.bags import is_bag, require_ros
 from retarget.io.files import check_writable, refuse_overwriting
 from retarget.io.recording import FORMATS
 from retarget.mappings.factory import mapping as make_mapping
@@ -39,6 +41,7 @@ from retarget.teleop.devices.messages import MAX_BYTES
 from retarget.teleop.filters import make_filter
 from retarget.teleop.loop import TeleopLoop
 from retarget.teleop.safety import SafetyConfig
+from retarget.teleop.sinks.bag import BagRecordingSink
 from retarget.teleop.sinks.base import Sink
 from retarget.teleop.sinks.publisher import ZmqPublisher
 from retarget.teleop.sinks.recording import RecordingSink
@@ -78,8 +81,9 @@ class SessionOptions:
     (limits, velocity, watchdog and wrist checks: :class:`SafetyConfig`), ``realtime`` (a
     SCHED_FIFO priority 1..99, None: off).
 
-    Outputs: ``record`` (the commands, .csv or .npz), ``record_input`` (the operator's
-    frames), ``publish`` (a ZeroMQ address to publish the commands on, e.g. ``tcp://*:5556``).
+    Outputs: ``record`` (the commands, .csv or .npz; .mcap: a ROS 2 bag of the input, the
+    commands and the wrist poses, :mod:`retarget.teleop.sinks.bag`), ``record_input`` (the
+    operator's frames), ``publish`` (a ZeroMQ address to publish the commands on, e.g. ``tcp://*:5556``).
 
     Making the options checks the values (no file is touched); :meth:`check_outputs` checks
     the output files.
@@ -145,6 +149,8 @@ class SessionOptions:
         none of the inputs, writable (a real probe), not the same file twice."""
         for option, path in self.outputs:
             _check_suffix(path, option)
+            if is_bag(path):
+                require_ros(f"{option} {path}", "recording")
             refuse_overwriting(path, *self.inputs)
             check_writable(path)
         if len(self.outputs) == 2:
@@ -164,10 +170,10 @@ def replay_file(spec: str | None) -> str | None:
 
 def _check_suffix(path: str | Path, option: str) -> None:
     suffix = Path(path).suffix.lower()
-    if suffix not in FORMATS:
+    if suffix not in (*FORMATS, BAG_SUFFIX):
         raise RecordingError(
             f"{option} {path}: unknown recording format {suffix or '(no extension)'!r}; "
-            f"accepted: {', '.join(FORMATS)}"
+            f"accepted: {', '.join((*FORMATS, BAG_SUFFIX))}"
         )
 
 
@@ -252,9 +258,31 @@ def _output_sinks(options: SessionOptions, m: Mapping, arm: ArmFollower | None) 
     try:
         if options.publish:
             sinks.append(ZmqPublisher(options.publish, m.slave.joint_names, arm_names))
-        if options.record:
+        if options.record and is_bag(options.record):
+            sinks.append(
+                BagRecordingSink(
+                    options.record,
+                    m.slave.joint_names,
+                    m.master.joint_names,
+                    arm_names=arm_names,
+                    master=m.master.name,
+                    slave=m.slave.name,
+                )
+            )
+        elif options.record:
             sinks.append(RecordingSink(options.record, m.slave.joint_names, arm_names=arm_names))
-        if options.record_input:
+        if options.record_input and is_bag(options.record_input):
+            sinks.append(
+                BagRecordingSink(
+                    options.record_input,
+                    m.slave.joint_names,
+                    m.master.joint_names,
+                    what="input",
+                    master=m.master.name,
+                    slave=m.slave.name,
+                )
+            )
+        elif options.record_input:
             sinks.append(RecordingSink(options.record_input, m.master.joint_names, what="input"))
     except BaseException:
         _discard(sinks)  # no partial output when setting up fails
