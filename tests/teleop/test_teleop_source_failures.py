@@ -170,10 +170,12 @@ def test_a_failing_pose_source_holds_the_arm_and_the_hand_goes_on(tmp_path) -> N
         def __init__(self) -> None:
             super().__init__(radius=0.02, period=1.0)
             self.polls = 0
+            self.failed_at: float | None = None
 
         def poll(self, now: float) -> Frame | None:
             self.polls += 1
             if self.polls >= 30:
+                self.failed_at = now if self.failed_at is None else self.failed_at
                 raise BrokenPipeError("tracker gone")
             return super().poll(now)
 
@@ -181,6 +183,7 @@ def test_a_failing_pose_source_holds_the_arm_and_the_hand_goes_on(tmp_path) -> N
     follower = ArmFollower("ur5", m.slave, dt=0.005)
     commands: list[Command] = []
     hand = Flaky(grasp(m), fail_at=set())
+    poses = FlakyPoses()
     loop = TeleopLoop(
         m,
         hand,
@@ -188,14 +191,17 @@ def test_a_failing_pose_source_holds_the_arm_and_the_hand_goes_on(tmp_path) -> N
         rate=200.0,
         safety=FAST_WATCHDOG,
         arm=follower,
-        pose_source=FlakyPoses(),
+        pose_source=poses,
     )
-    stats = loop.run(duration=0.6, handle_signals=False)
+    stats = loop.run(duration=0.8, handle_signals=False)
     assert stats.stopped_by == "duration"  # the operator's hand is still live
     assert stats.source_errors == {"pose_source": 2} and stats.dead_sources == ["pose_source"]
     assert commands[-1].state == "live"
-    arm = np.array([c.q_arm for c in commands])
-    np.testing.assert_array_equal(arm[-1], arm[-20])  # held since the tracker died
+    assert poses.failed_at is not None
+    # held since the tracker died (once its last pose went stale)
+    held = [c.q_arm for c in commands if c.stamp > poses.failed_at + 0.1]
+    assert len(held) > 5
+    np.testing.assert_array_equal(np.array(held), np.tile(held[-1], (len(held), 1)))
 
 
 class OddFrames(Source):

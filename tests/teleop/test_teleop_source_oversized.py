@@ -35,15 +35,21 @@ def good(stamp: float) -> bytes:
 
 
 def frames_while_sending(
-    source: ZmqSource, socket: zmq.Socket, seconds: float, first_stamp: float
+    source: ZmqSource, socket: zmq.Socket, count: int, first_stamp: float
 ) -> list[Frame]:
-    """Send a good message every 2 ms for ``seconds`` and poll; the frames received."""
+    """Send ``count`` good messages, one every 2 ms or so, polling as it goes, then poll
+    until the last one has arrived (at most 10 s); the frames received. Counted, not timed,
+    so that a loaded machine only makes it slower."""
     frames: list[Frame] = []
-    stamp = first_stamp
-    end = time.monotonic() + seconds
-    while time.monotonic() < end:
-        socket.send(good(stamp))
-        stamp += 1.0
+    last = first_stamp + count - 1
+    for k in range(count):
+        socket.send(good(first_stamp + k))
+        frame = source.poll(time.time())
+        if frame is not None:
+            frames.append(frame)
+        time.sleep(0.002)
+    deadline = time.monotonic() + 10
+    while (not frames or frames[-1].stamp != last) and time.monotonic() < deadline:
         frame = source.poll(time.time())
         if frame is not None:
             frames.append(frame)
@@ -70,13 +76,12 @@ def test_an_oversized_message_is_dropped_and_frames_keep_coming(publisher, size:
         subscribe(source, socket)
         before = source.counters()
         socket.send(b"{" + b" " * (size - 2) + b"}")
-        frames = frames_while_sending(source, socket, 0.5, first_stamp=1.0)
+        frames = frames_while_sending(source, socket, 200, first_stamp=1.0)
     finally:
         source.close()
     counters = source.counters()
     assert len(frames) > 20, counters  # the source kept receiving
-    late = [f.stamp for f in frames if f.stamp > 100]  # sent 0.2 s or more after it
-    assert late, counters
+    assert frames[-1].stamp == 200.0, counters  # up to the last message sent
     if size <= source.hard_cap_bytes:
         assert counters["malformed_oversized"] - before["malformed_oversized"] == 1
         assert counters["reconnects"] == 0
@@ -94,11 +99,11 @@ def test_a_source_that_binds_survives_a_message_over_the_hard_cap() -> None:
         socket.connect(source.endpoint)
         subscribe(source, socket)
         socket.send(b"x" * (2 << 20))
-        frames = frames_while_sending(source, socket, 1.0, first_stamp=1.0)
+        frames = frames_while_sending(source, socket, 300, first_stamp=1.0)
     finally:
         socket.close()
         source.close()
-    assert [f for f in frames if f.stamp > 100], source.counters()  # the publisher reconnected
+    assert frames and frames[-1].stamp == 300.0, source.counters()  # the publisher reconnected
 
 
 def test_one_poll_is_bounded_under_a_flood(publisher) -> None:
