@@ -184,6 +184,25 @@ def test_joints_are_read_by_name_in_any_order(tmp_path: Path) -> None:
     np.testing.assert_array_equal(recording.time, [5.0, 6.0])  # header stamps, not log times
 
 
+def test_messages_that_leave_the_first_layout_are_decoded_in_full(tmp_path: Path) -> None:
+    """After the first message, messages of the same byte layout are read directly; any other
+    (velocities, another frame, another order, longer names) goes through the decoder."""
+    stamps = [{"sec": 7, "nanosec": k} for k in range(6)]
+    messages: list[dict[str, object]] = [
+        {"name": ["x", "y"], "position": [1.0, 2.0]},
+        {"name": ["x", "y"], "position": [3.0, 4.0]},
+        {"name": ["x", "y"], "position": [5.0, 6.0], "velocity": [9.0, 9.0]},
+        {"header": {"frame_id": "glove"}, "name": ["x", "y"], "position": [7.0, 8.0]},
+        {"name": ["y", "x"], "position": [10.0, 9.0]},
+        {"name": ["x", "y"], "position": [11.0, 12.0]},
+    ]
+    for message, stamp in zip(messages, stamps):
+        message["header"] = {"frame_id": "", **message.get("header", {}), "stamp": stamp}  # type: ignore[dict-item]
+    recording = read_bag(ros2_bag(tmp_path / "layouts.mcap", messages))
+    np.testing.assert_array_equal(recording.q, np.arange(1.0, 13.0).reshape(6, 2))
+    np.testing.assert_array_equal(recording.time, 7 + np.arange(6) * 1e-9)
+
+
 # ----------------------------------------------------------------------------- the live loop
 def test_map_of_a_teleop_bag_gives_the_joints_of_its_csv_twin(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
@@ -406,6 +425,15 @@ def test_foreign_schemas_and_topics(tmp_path: Path) -> None:
     )  # fmt: skip
     with pytest.raises(RecordingError, match=r"message 0: the message has no field 'header'"):
         read_bag(other_definition)
+    text_positions = tmp_path / "text.mcap"
+    with text_positions.open("wb") as handle:
+        writer = ros2_writer.Writer(handle)
+        odd = JOINT_STATE_DEFINITION.replace("float64[] position", "string[] position")
+        schema = writer.register_msgdef(JOINT_STATE, odd)
+        writer.write_message("/t", schema, {"name": ["x"], "position": ["a"]}, log_time=1)
+        writer.finish()
+    with pytest.raises(RecordingError, match=r"message 0: 'position' is not a list of numbers"):
+        read_bag(text_positions)
 
 
 def test_two_joint_state_topics_need_a_topic(tmp_path: Path) -> None:
