@@ -58,7 +58,8 @@ def fingertip_solver(
             "importable"
         )
 
-    m = mapping("human", hand, method="fingertip", scale=scale)
+    # the peers neither avoid self-collision nor pinch: the same problem for all three
+    m = mapping("human", hand, method="fingertip", scale=scale, avoid_collisions=False, pinch=False)
     fingers = tuple(getattr(m, "fingers", ()))
     if not hasattr(m, "map_tips") or set(fingers) != set(FINGERS):
         raise MappingError(
@@ -75,5 +76,8 @@ def fingertip_solver(
     return FingertipSolver(
         solve=solve,
         reset=m.reset,
-        note=f"fingertip targets given directly (map_tips), scale {scale:g}, default IK options",
+        note=(
+            f"fingertip targets given directly (map_tips), scale {scale:g}, default IK options, "
+            "self-collision avoidance and pinch off (as the peers)"
+        ),
     )

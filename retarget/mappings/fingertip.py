@@ -28,9 +28,10 @@ from typing import Any
 
 import mink
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
 from retarget.errors import InputError, MappingError, choice_list
+from retarget.mappings.avoidance import ContactPostStep, pinch_threshold_mm, pinch_weight
 from retarget.mappings.base import FloatArray, Mapping, MappingResult, clamp_counts
 from retarget.mappings.ik_tasks import (
     CoupledConfiguration,
@@ -39,10 +40,12 @@ from retarget.mappings.ik_tasks import (
     FingertipTask,
     JointBoxLimit,
     JointRegularizationTask,
+    SelfCollisionLimit,
 )
 from retarget.mappings.keypoint_layouts import KeypointLayout, to_mediapipe
 from retarget.mappings.keypoints import fingertips
 from retarget.mappings.options import FingertipIKOptions, FingertipOptions, resolve_options
+from retarget.model.contact import HandContacts, contact_geometry
 from retarget.model.descriptor import HUMAN_FINGERS
 from retarget.model.hand import Hand
 from retarget.model.kinematics import HandKinematics
@@ -52,6 +55,10 @@ from retarget.transforms import rpy_matrix
 DEFAULT_SCALE = 1.5
 DEFAULT_FADE = 0.02  # [m]: fingertip error at which the posture pull is full (no huber_delta)
 _LIMIT_SLACK = 1e-6  # [rad or m]: limit overshoot of the QP solution that is not a clamp
+#: link pairs closer than this [m] become rows of the self-collision limit
+COLLISION_DETECTION_M = 0.005
+#: a frame ending with surfaces overlapping by more than this [m] is moved out of collision
+RECOVER_M = 2e-4
 
 
 class FingertipIK:
@@ -104,7 +111,10 @@ class FingertipIK:
     seeded random poses within the limits) and the best result kept. Off by default: a stream
     warm-starts from the previous frame, and restarts would make it jump between solutions.
     Joints that move the palm itself (the human wrist) cannot change palm-relative positions
-    and are frozen at the origin.
+    and are frozen at the origin. ``avoid_collisions`` (None: where the hand has collision
+    geometry) adds a :class:`~retarget.mappings.ik_tasks.SelfCollisionLimit` to every step:
+    link pairs closer than :data:`COLLISION_DETECTION_M` may approach by half their gap
+    per step and never come closer than 1 mm (both QP paths take it).
     """
 
     def __init__(
@@ -192,8 +202,19 @@ class FingertipIK:
             fade_distance=huber_delta if huber_delta is not None else DEFAULT_FADE,
         )
         self._tasks = [self.task, self.regularization]
-        self.limits = [JointBoxLimit(coupling, max_step=max_step)]
-        self._direct = DirectQP(self.task, self.regularization, self.limits[0], self.damping)
+        self.limits: list[mink.Limit] = [JointBoxLimit(coupling, max_step=max_step)]
+        #: the self-collision limit (None: off, or the hand has no collision geometry)
+        self.collision: SelfCollisionLimit | None = None
+        if opts.avoid_collisions is not False:
+            contacts = HandContacts(hand, margin=COLLISION_DETECTION_M)
+            if contacts.has_geometry:
+                self.collision = SelfCollisionLimit(contacts, coupling)
+                self.limits.append(self.collision)
+        box = self.limits[0]
+        assert isinstance(box, JointBoxLimit)
+        self._direct = DirectQP(
+            self.task, self.regularization, box, self.damping, collision=self.collision
+        )
         data = self.configuration.data
         palm = twin.body(kin.palm_frame)
         self._R_world_palm = data.xmat[palm].reshape(3, 3).copy()
@@ -204,6 +225,9 @@ class FingertipIK:
         self._smoothing = smoothing_cost > 0
         self._actuated = twin.actuated_qpos
         self.iterations = 0
+        #: frames moved out of collision after their steps (see :meth:`_recover`)
+        self.recovered = 0
+        self._recovery: ContactPostStep | None = None
 
     @property
     def transform_palm_to_world(self) -> FloatArray:
@@ -221,6 +245,8 @@ class FingertipIK:
                 np.clip(np.asarray(q, dtype=float), self.hand.lower, self.hand.upper), qpos
             )
         self.configuration.update(qpos)
+        if self.collision is not None:
+            self.collision.invalidate()
         self._fresh = True
 
     def q(self) -> FloatArray:
@@ -267,7 +293,30 @@ class FingertipIK:
             self.configuration.update(best_qpos)
             error = best_error
         self.iterations = iterations
+        if self.collision is not None:
+            error = self._recover(error)
         return data.qpos[self._actuated], error
+
+    def _recover(self, error: float) -> float:
+        """End of a frame with the self-collision limit: the limit keeps pairs from coming
+        closer, but a step's linearisation (or a pair the limit did not watch yet) can leave
+        an overlap; then the frame's pose is moved the least joint distance out of collision
+        (:class:`~retarget.mappings.avoidance.ContactPostStep`). Returns the frame's largest
+        fingertip error [m]."""
+        assert self.collision is not None
+        configuration = self._mink_configuration
+        if self.collision.settle(configuration) >= -RECOVER_M:
+            return error
+        if self._recovery is None:
+            self._recovery = ContactPostStep(self.hand, avoid=True)
+        self._recovery.reset()
+        data = configuration.data
+        q = self._recovery.apply(data.qpos[self._actuated])
+        self.configuration.update(self.twin.qpos(q, out=data.qpos.copy()))
+        self.collision.invalidate()
+        self.recovered += 1
+        self.task.compute_error(configuration)
+        return float(self.task.distances.max())
 
     def _step(self) -> FloatArray | None:
         """One QP step at the current configuration, or None when the QP has no solution;
@@ -428,7 +477,61 @@ class FingertipMapping(Mapping):
         self._gain = self.scale * rotation
         self._gain_T = self._gain.T.copy()
         self._master_kin = HandKinematics(master)
+        self._slave_kin = HandKinematics(slave)
         self.ik = FingertipIK(slave, self.tips, opts.ik_options())
+        self._pinch = self._pinch_rows(opts.pinch)
+        self.pinch_mm = pinch_threshold_mm(slave)
+        if self.pinch_mm <= 0:
+            self._pinch = None
+
+    def _pinch_rows(self, pinch: bool | None) -> tuple[int, NDArray[np.int_]] | None:
+        """(thumb row, the other rows) of :attr:`fingers` for the pinch, or None (off). By
+        default on where the slave can oppose and the IK avoids self-collision (the tips
+        close to contact, not through each other)."""
+        if pinch is False or "thumb" not in self.fingers or len(self.fingers) < 2:
+            return None
+        if pinch is None:
+            geometry = contact_geometry(self.slave)
+            if self.ik.collision is None or not geometry.can_oppose:
+                return None
+        thumb = self.fingers.index("thumb")
+        others = np.array([i for i in range(len(self.fingers)) if i != thumb], dtype=int)
+        return thumb, others
+
+    @property
+    def pinches(self) -> bool:
+        """True when the master's pinches close the slave's tips (option ``pinch``)."""
+        return self._pinch is not None
+
+    def _tip_errors(self, q: FloatArray, targets: FloatArray) -> FloatArray:
+        """The largest fingertip distance [m] per frame of slave poses (T, n) to targets
+        (T, k, 3) in the palm frame."""
+        reached = self._slave_kin.tip_positions(
+            np.clip(q, self.slave.lower, self.slave.upper), self.tips
+        )
+        return np.asarray(np.linalg.norm(reached - targets, axis=-1).max(axis=-1))
+
+    def pinched_targets(self, human_tips: FloatArray, targets: FloatArray) -> FloatArray:
+        """``targets`` (T, k, 3) with, on frames where the master's thumb tip is within
+        ``pinch_mm`` (fully) to ``1.5 * pinch_mm`` (not at all) of another fingertip, the
+        thumb's and the nearest finger's targets drawn toward their midpoint by the pinch
+        weight: both at the midpoint for a full pinch, so the tips close until the
+        self-collision limit holds them at contact."""
+        if self._pinch is None:
+            return targets
+        thumb, others = self._pinch
+        gaps = np.linalg.norm(human_tips[:, others] - human_tips[:, thumb : thumb + 1], axis=2)
+        nearest = np.argmin(gaps, axis=1)
+        frames = np.arange(gaps.shape[0])
+        weight = pinch_weight(gaps[frames, nearest] * 1e3, self.pinch_mm)
+        if not weight.any():
+            return targets
+        out = targets.copy()
+        finger = others[nearest]
+        half = (out[frames, finger] - out[:, thumb]) * (0.5 * weight)[:, None]
+        out[:, thumb] += half
+        out[frames, finger] -= half
+        return out
 
     def human_tips(self, q_master: ArrayLike) -> FloatArray:
         """The master's fingertips (order :attr:`fingers`) in its palm frame [m], (k, 3) or
@@ -454,10 +557,21 @@ class FingertipMapping(Mapping):
         lower, upper = self.slave.lower, self.slave.upper
         if tips.ndim == 2:
             # the IK's configuration is clipped to the twin's joint ranges, the hand's limits
-            q1, res = self.ik.solve_checked(tips @ self._gain_T)
+            goal = tips @ self._gain_T
+            pinched = goal
+            if self._pinch is not None:
+                pinched = self.pinched_targets(tips[None], goal[None])[0]
+            q1, res = self.ik.solve_checked(pinched)
             q1 = np.minimum(np.maximum(q1, lower), upper)
+            if pinched is not goal:  # the residual is to the unpinched targets
+                res = float(self._tip_errors(q1[None], goal[None])[0])
             return MappingResult(q=q1, clamped=0, clamped_frames=0, residual=np.array([res]))
-        q, residual = self.ik.solve_many(self.targets(tips))
+        goals = self.targets(tips)
+        pinched = self.pinched_targets(tips, goals)
+        q, residual = self.ik.solve_many(pinched)
+        if pinched is not goals:  # the residual is to the unpinched targets
+            moved = np.flatnonzero(np.any(pinched != goals, axis=(1, 2)))
+            residual[moved] = self._tip_errors(q[moved], goals[moved])
         # the QP keeps joints within limits up to its own tolerance: only count real clamps
         slight = ((q < lower) & (q >= lower - _LIMIT_SLACK)) | (
             (q > upper) & (q <= upper + _LIMIT_SLACK)

@@ -22,7 +22,7 @@ import hashlib
 import os
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -35,6 +35,9 @@ from retarget.model.descriptor import descriptor_to_toml
 from retarget.model.hand import Hand
 from retarget.model.measures import MEASURES, GraspMeasures
 from retarget.model.registry import source_files
+
+if TYPE_CHECKING:
+    from retarget.mappings.avoidance import ContactPostStep
 
 #: bump when the table's layout or solver changes: old cache files are then ignored
 TABLE_VERSION = 1
@@ -252,6 +255,15 @@ class GeometricMapping(Mapping):
         #: the axes the slave follows: those both hands can change
         self.used_axes: NDArray[np.bool_] = both
         self._scale, self._shift = self.master_measures.normalization(axes=both)
+        avoid, pinch = self.options.post_step
+        #: the contact post-step (:mod:`retarget.mappings.avoidance`), or None
+        self.post: ContactPostStep | None = None
+        if avoid or pinch:
+            # deferred: the post-step loads MuJoCo and daqp, which this method never needs
+            # without it
+            from retarget.mappings.avoidance import ContactPostStep
+
+            self.post = ContactPostStep(slave, master, avoid=avoid, pinch=pinch)
 
     def to_subspace(self, q_master: ArrayLike) -> FloatArray:
         """The master's normalised measures t (3,) or (T, 3): spread, size, curl in [0, 1]
@@ -263,7 +275,14 @@ class GeometricMapping(Mapping):
         t = self.master_measures.measure(q_master) * self._scale + self._shift
         q = self.table.lookup(t)
         clipped, clamped, frames = clamp_counts(q, self.slave.lower, self.slave.upper)
+        if self.post is not None:
+            clipped = self.post.map_frames(q_master, clipped)
         return MappingResult(q=clipped, clamped=clamped, clamped_frames=frames)
+
+    def reset(self) -> None:
+        """Forget the contact post-step's previous frame (nothing else carries over)."""
+        if self.post is not None:
+            self.post.reset()
 
     def axes_summary(self) -> str:
         """Which axes this pair follows, for messages."""

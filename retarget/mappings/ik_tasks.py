@@ -19,6 +19,11 @@ preallocated arrays:
 - :class:`JointBoxLimit`: ``lower <= q + dq <= upper`` (and ``|dq| <= max_step``) as constant
   rows ``G`` and a right-hand side ``h`` updated in place; a mimic follower's range becomes
   rows on its leader.
+- :class:`SelfCollisionLimit`: self-collision avoidance between the hand's collision geoms
+  (:mod:`retarget.model.contact`: links joined by a joint or touching at the origin pose
+  skipped), mink's ``CollisionAvoidanceLimit`` form ``-(d dist/dq) dq <= gain (dist -
+  clearance)`` for every pair closer than a detection distance, with MuJoCo's collision
+  detection (``mj_collision``, one call for all pairs) and the rows folded by the coupling.
 - :class:`CoupledConfiguration`: a :class:`mink.Configuration` (used through its public API)
   and the :class:`Coupling` applied to it on every update: mimic followers set from their
   leaders (``q_f = gain * q_l + offset``), frozen joints (those that move the palm itself) held
@@ -51,9 +56,11 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from retarget.errors import MappingError
+from retarget.model.contact import HandContacts
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int_]
+_NO_BOUND = 1e20  # a side of a constraint that never binds
 
 
 class Coupling:
@@ -489,6 +496,106 @@ class JointBoxLimit(mink.Limit):
         return bu, bl
 
 
+class SelfCollisionLimit(mink.Limit):
+    """Self-collision avoidance as ``G dq <= h`` (mink's ``CollisionAvoidanceLimit`` form).
+
+    For every measured link pair of the hand (``contacts``: a
+    :class:`~retarget.model.contact.HandContacts` whose margin is the detection distance
+    [m]) closer than the detection distance, one row: with its signed surface distance
+    ``d`` and distance Jacobian ``n . (J(p2) - J(p1))`` (folded by the coupling),
+    ``-(dd/dq) dq <= gain * max(d - clearance, 0) / dt``: a pair approaches by at most
+    ``gain`` of its remaining gap beyond ``clearance`` [m] per step, and one already closer
+    does not come closer (the zero step always satisfies the limit, so the QP keeps a
+    solution; frames warm-start from a clear pose). Pairs farther apart give no row (:meth:`compute_qp_inequalities` is then
+    inactive). :meth:`rows` gives the same constraints as ``lower <= A dq`` for daqp.
+
+    Collision detection is the costly part (``mj_collision`` and the Jacobians), so it
+    runs again only once some independent joint has moved more than ``reuse`` [rad or m]
+    from where it last ran (0.15: one and a half IK trust-region steps; not a multiple of
+    it, so rounding never decides whether to detect); until then the detected
+    pairs' distances are carried forward by their Jacobians (``d + A dq``). A pair farther
+    than the detection distance at the last detection is not watched meanwhile: the
+    clearance and the slow approach (``gain``) leave room for that, and the contact
+    measures check the result. ``reuse=0`` detects at every step.
+    """
+
+    def __init__(
+        self,
+        contacts: HandContacts,
+        coupling: Coupling,
+        gain: float = 0.5,
+        clearance: float = 1e-3,
+        reuse: float = 0.15,
+    ) -> None:
+        if not 0.0 < gain <= 1.0:
+            raise MappingError(f"collision limit gain must be in (0, 1], got {gain!r}")
+        if not clearance >= 0 or not reuse >= 0:
+            raise MappingError(
+                f"collision clearance and reuse must be >= 0, got {clearance!r}, {reuse!r}"
+            )
+        self.contacts = contacts
+        self.coupling = coupling
+        self.gain = float(gain)
+        self.clearance = float(clearance)
+        self.reuse = float(reuse)
+        self._folded = not np.array_equal(coupling.fold, np.eye(coupling.nv))
+        #: signed distances [m] of the rows of the last call (k,)
+        self.distances: FloatArray = np.zeros(0)
+        #: collision detections run (each call without a reuse)
+        self.detections = 0
+        self._at: FloatArray | None = None  # qpos of the last detection
+        self._dist = np.zeros(0)
+        self._A = np.zeros((0, coupling.nv))
+
+    def invalidate(self) -> None:
+        """Detect again at the next call (after a jump of the configuration)."""
+        self._at = None
+
+    def settle(self, configuration: mink.Configuration, moved: float = 0.02) -> float:
+        """The smallest signed distance [m] of the watched pairs at the end of a frame (inf:
+        none within the detection distance): detected afresh when some joint has moved
+        more than ``moved`` [rad or m] since the last detection (the rows are then those
+        of the next frame's first step), else carried forward by the Jacobians."""
+        at = self._at
+        if at is None or float(np.abs(configuration.data.qpos - at).max()) > moved:
+            self._at = None
+        self.rows(configuration)
+        return float(self.distances.min()) if self.distances.size else math.inf
+
+    def rows(self, configuration: mink.Configuration) -> tuple[FloatArray, FloatArray]:
+        """(A (k, nv), lower (k,)) at the current configuration: ``A dq >= lower`` is the
+        limit (one unit of time)."""
+        qpos = configuration.data.qpos
+        at = self._at
+        if at is not None and float(np.abs(qpos - at).max()) <= self.reuse:
+            A = self._A
+            dist = self._dist + A @ (qpos - at) if self._dist.size else self._dist
+        else:
+            contacts = self.contacts
+            contacts.update_qpos(qpos, jacobians=True)
+            dist, raw = contacts.rows()
+            A = raw @ self.coupling.fold if self._folded and dist.size else raw
+            self._at, self._dist, self._A = qpos.copy(), dist, A
+            self.detections += 1
+        self.distances = dist
+        if not dist.size:
+            return A, dist
+        # a pair closer than the clearance may not come closer (mink's form: the zero step
+        # stays feasible, so the QP always has a solution)
+        bound = self.gain * (dist - self.clearance)
+        np.maximum(bound, 0.0, out=bound)
+        return A, -bound
+
+    def compute_qp_inequalities(
+        self, configuration: mink.Configuration, dt: float
+    ) -> mink.Constraint:
+        """``G dq <= h`` (``G = -A``, ``h = -lower / dt``); inactive with no pair near."""
+        A, lower = self.rows(configuration)
+        if not lower.size:
+            return mink.Constraint()
+        return mink.Constraint(G=-A, h=-lower / dt)
+
+
 class DirectQP:
     """The QP ``mink.solve_ik`` builds for ``[task, regularization]`` and ``limit`` (same
     ``H = W^T W + (damping + mu) I``, same ``c``, same constraints), assembled into
@@ -503,8 +610,10 @@ class DirectQP:
         regularization: JointRegularizationTask,
         limit: JointBoxLimit,
         damping: float,
+        collision: SelfCollisionLimit | None = None,
     ) -> None:
         self.task, self.regularization, self.limit = task, regularization, limit
+        self.collision = collision
         nv = task.coupling.nv
         self.H: FloatArray = np.zeros((nv, nv))
         self._diagonal = self.H.reshape(-1)[:: nv + 1]
@@ -517,6 +626,35 @@ class DirectQP:
         self._wjT = task.weighted_jacobian.T
         self._jT = task.jacobian.T
         self._sense = np.zeros(nv + limit.A.shape[0], dtype=c_int)
+        # buffers of the box limit's rows plus collision rows (grown on demand)
+        self._A_all = np.array(limit.A, dtype=float).reshape(-1, nv)
+        self._upper_all = np.zeros(nv + limit.A.shape[0])
+        self._lower_all = np.zeros(nv + limit.A.shape[0])
+        self._sense_all = np.zeros(nv + limit.A.shape[0], dtype=c_int)
+
+    def _with_rows(
+        self, rows: FloatArray, low: FloatArray, upper: FloatArray, lower: FloatArray
+    ) -> tuple[FloatArray, FloatArray, FloatArray, NDArray[np.intc]]:
+        """The box limit's constraints with the collision rows ``low <= rows dq`` appended,
+        in buffers reused between steps (grown as needed)."""
+        fixed, k = self.limit.A.shape[0], low.size
+        need = fixed + k
+        if self._A_all.shape[0] < need:
+            size = max(need, 2 * self._A_all.shape[0])
+            self._A_all = np.zeros((size, self._A_all.shape[1]))
+            self._A_all[:fixed] = self.limit.A
+            self._upper_all = np.full(upper.size - fixed + size, _NO_BOUND)
+            self._lower_all = np.zeros(upper.size - fixed + size)
+            self._sense_all = np.zeros(upper.size - fixed + size, dtype=c_int)
+        m = upper.size
+        A = self._A_all[:need]
+        A[fixed:] = rows
+        bu, bl = self._upper_all[: m + k], self._lower_all[: m + k]
+        bu[:m] = upper
+        bu[m:] = _NO_BOUND
+        bl[:m] = lower
+        bl[m:] = low
+        return A, bu, bl, self._sense_all[: m + k]
 
     def step(self, configuration: mink.Configuration) -> FloatArray | None:
         """One QP step at ``configuration`` (the task's targets and the regularization's
@@ -545,7 +683,12 @@ class DirectQP:
             np.multiply(reg.compute_error(configuration), weight, out=g)
             c[self._reg_index] += g
         upper, lower = self.limit.bounds(configuration)
-        x, _, exitflag, _ = daqp.solve(H, c, self.limit.A, upper, lower, self._sense)
+        A, sense = self.limit.A, self._sense
+        if self.collision is not None:
+            rows, low = self.collision.rows(configuration)
+            if low.size:
+                A, upper, lower, sense = self._with_rows(rows, low, upper, lower)
+        x, _, exitflag, _ = daqp.solve(H, c, A, upper, lower, sense)
         if exitflag <= 0:
             return None
         return np.asarray(x)

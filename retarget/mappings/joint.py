@@ -4,7 +4,7 @@ slave's joints held at its origin, the output clamped to the slave's limits."""
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -20,6 +20,9 @@ from retarget.mappings.joint_table import (
 )
 from retarget.mappings.options import JointOptions, resolve_options
 from retarget.model.hand import Hand
+
+if TYPE_CHECKING:
+    from retarget.mappings.avoidance import ContactPostStep
 
 
 class JointMapping(Mapping):
@@ -54,6 +57,15 @@ class JointMapping(Mapping):
         self._gain = np.array([e.gain for e in table.entries])
         self._offset = np.array([e.offset for e in table.entries])
         self._base = np.array(slave.origin, dtype=float)
+        avoid, pinch = self.options.post_step
+        #: the contact post-step (:mod:`retarget.mappings.avoidance`), or None
+        self.post: ContactPostStep | None = None
+        if avoid or pinch:
+            # deferred: the post-step loads MuJoCo and daqp, which this method never needs
+            # without it
+            from retarget.mappings.avoidance import ContactPostStep
+
+            self.post = ContactPostStep(slave, master, avoid=avoid, pinch=pinch)
 
     def unclamped(self, q_master: ArrayLike) -> FloatArray:
         """Slave joint values before clamping, (n_slave,) or (T, n_slave)."""
@@ -67,4 +79,11 @@ class JointMapping(Mapping):
         q, clamped, frames = clamp_counts(
             self.unclamped(q_master), self.slave.lower, self.slave.upper
         )
+        if self.post is not None:
+            q = self.post.map_frames(q_master, q)
         return MappingResult(q=q, clamped=clamped, clamped_frames=frames)
+
+    def reset(self) -> None:
+        """Forget the contact post-step's previous frame (nothing else carries over)."""
+        if self.post is not None:
+            self.post.reset()

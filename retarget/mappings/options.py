@@ -21,26 +21,72 @@ from retarget.errors import MappingError, close_matches
 QP_BACKENDS = ("direct", "mink")
 
 
-@dataclass(frozen=True)
-class SubspaceOptions:
-    """The paper's subspace method has no options: its origin and delta come from each hand's
-    descriptor or from an operator calibration (``retarget.mapping(..., calibration=...)``)."""
+def _flag(name: str, value: Any, allow_none: bool = False) -> None:
+    if isinstance(value, bool) or (allow_none and value is None):
+        return
+    what = "True, False or None" if allow_none else "True or False"
+    raise MappingError(f"option {name!r} must be {what}, got {value!r}")
+
+
+class ContactOptions:
+    """The options of the contact post-step (:mod:`retarget.mappings.avoidance`) that the
+    subspace, joint and geometric methods share (each declares the two fields itself, after
+    its own).
+
+    ``avoid_collisions``: move every mapped pose the least joint-space distance out of
+    self-collision (the slave's collision geometry), within the limits, warm-started from
+    the previous frame (off by default; a slave without collision geometry is left as it
+    is); ``pinch``: where the master's thumb tip comes within the slave descriptor's
+    ``[fingertip] pinch_mm`` of another fingertip, close the slave's corresponding tips to
+    contact (None, the default: with ``avoid_collisions``).
+    """
+
+    avoid_collisions: bool
+    pinch: bool | None
+
+    def _check_contact_options(self) -> None:
+        _flag("avoid_collisions", self.avoid_collisions)
+        _flag("pinch", self.pinch, allow_none=True)
+
+    @property
+    def post_step(self) -> tuple[bool, bool]:
+        """(avoid, pinch) of the post-step: ``pinch`` None follows ``avoid_collisions``."""
+        pinch = self.avoid_collisions if self.pinch is None else self.pinch
+        return self.avoid_collisions, pinch
 
 
 @dataclass(frozen=True)
-class JointOptions:
+class SubspaceOptions(ContactOptions):
+    """The paper's subspace method: its origin and delta come from each hand's descriptor or
+    from an operator calibration (``retarget.mapping(..., calibration=...)``); its only
+    options are the contact post-step's (:class:`ContactOptions`: ``avoid_collisions``,
+    ``pinch``), off by default."""
+
+    avoid_collisions: bool = False
+    pinch: bool | None = None
+
+    def __post_init__(self) -> None:
+        self._check_contact_options()
+
+
+@dataclass(frozen=True)
+class JointOptions(ContactOptions):
     """Options of the joint-to-joint baseline.
 
     ``table``: the table file (TOML, ``MASTER__SLAVE.toml``) or a loaded
     :class:`~retarget.mappings.joint_table.JointTable`; None looks the pair up in the registry
     folders' ``joint_maps/`` and the packaged tables. ``table_registry``: extra registry
-    folders searched for tables (a path or a list of paths).
+    folders searched for tables (a path or a list of paths). ``avoid_collisions``,
+    ``pinch``: the contact post-step (:class:`ContactOptions`).
     """
 
     table: Any = None
     table_registry: str | Path | tuple[str | Path, ...] | list[str | Path] | None = None
+    avoid_collisions: bool = False
+    pinch: bool | None = None
 
     def __post_init__(self) -> None:
+        self._check_contact_options()
         if (
             self.table is not None
             and not isinstance(self.table, (str, Path))
@@ -76,7 +122,10 @@ class FingertipIKOptions:
     ``lm_damping`` (error-scaled) steady the steps; ``solver``: the qpsolvers backend,
     ``qp``: ``"direct"`` (the same QP handed to daqp on preallocated arrays) or ``"mink"``
     (``mink.solve_ik``); ``max_step`` [rad or m] bounds each joint's step (None: unbounded);
-    ``restarts`` extra starts for a frame still ``restart_threshold`` [m] off.
+    ``restarts`` extra starts for a frame still ``restart_threshold`` [m] off;
+    ``avoid_collisions``: a self-collision constraint between the hand's collision geoms in
+    every QP step (:class:`~retarget.mappings.ik_tasks.SelfCollisionLimit`; None, the
+    default: on where the hand has collision geometry; False: off).
     """
 
     max_iterations: int = 5
@@ -96,8 +145,10 @@ class FingertipIKOptions:
     stall_steps: int = 1
     restarts: int = 0
     restart_threshold: float = 1e-3
+    avoid_collisions: bool | None = None
 
     def __post_init__(self) -> None:
+        _flag("avoid_collisions", self.avoid_collisions, allow_none=True)
         _positive("max_iterations", self.max_iterations, integer=True)
         _positive("start_iterations", self.start_iterations, integer=True)
         _positive("stall_steps", self.stall_steps, integer=True)
@@ -132,15 +183,20 @@ class FingertipOptions(FingertipIKOptions):
     scale``, else 1.5 as in the paper); ``rotation_rpy`` [rad]: an extra rotation from the
     master's hand frame into the slave's palm frame (None: the descriptor's, else identity);
     ``fingers``: master finger -> slave fingertip key (None: the slave descriptor's
-    ``[fingertip] map``).
+    ``[fingertip] map``); ``pinch``: where the master's thumb tip comes within the slave
+    descriptor's ``[fingertip] pinch_mm`` of another fingertip, the two robot tips' targets
+    are drawn together so that they close to contact (None, the default: on where the
+    slave can oppose, a thumb and another fingertip with collision geometry).
     """
 
     scale: float | None = None
     rotation_rpy: tuple[float, float, float] | None = None
     fingers: Mapping[str, str] | None = None
+    pinch: bool | None = None
 
     def __post_init__(self) -> None:
         super().__post_init__()
+        _flag("pinch", self.pinch, allow_none=True)
         scale = self.scale
         if scale is not None and (
             isinstance(scale, bool)
@@ -171,7 +227,7 @@ class FingertipOptions(FingertipIKOptions):
 
 
 @dataclass(frozen=True)
-class GeometricOptions:
+class GeometricOptions(ContactOptions):
     """Options of the geometric method (:mod:`retarget.mappings.geometric`).
 
     ``grid``: pose-table points per axis of the t cube (3..25; 9 gives 729 cells);
@@ -180,7 +236,8 @@ class GeometricOptions:
     its grid neighbours' poses (> 0: no jumps between cells); ``iterations``: Gauss-Newton steps of the
     table solve (1..500); ``weights``: how much reaching spread, size and curl counts (>= 0;
     the aperture first: a hand with fewer joints than axes, a one-actuator gripper, then
-    follows the aperture).
+    follows the aperture); ``avoid_collisions``, ``pinch``: the contact post-step
+    (:class:`ContactOptions`).
     """
 
     grid: int = 9
@@ -188,8 +245,11 @@ class GeometricOptions:
     smooth_weight: float = 0.5
     iterations: int = 60
     weights: tuple[float, float, float] = (0.5, 1.0, 0.5)
+    avoid_collisions: bool = False
+    pinch: bool | None = None
 
     def __post_init__(self) -> None:
+        self._check_contact_options()
         if (
             isinstance(self.grid, bool)
             or not isinstance(self.grid, int)

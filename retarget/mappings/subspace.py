@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterator
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -14,6 +14,9 @@ from retarget.mappings.base import FloatArray, Mapping, MappingResult, clamp_cou
 from retarget.mappings.options import SubspaceOptions, resolve_options
 from retarget.model.hand import Hand
 from retarget.model.subspace import LinearMap, compose
+
+if TYPE_CHECKING:
+    from retarget.mappings.avoidance import ContactPostStep
 
 #: Frames per block when mapping a recording: each block's input, output and temporaries stay
 #: in the CPU cache while it is multiplied, offset, checked and clamped (one pass over memory).
@@ -55,6 +58,15 @@ class SubspaceMapping(Mapping):
         self._upper = slave.upper
         self._n = master.n
         self._tiles: tuple[FloatArray, FloatArray, FloatArray] | None = None
+        avoid, pinch = self.options.post_step
+        #: the contact post-step (:mod:`retarget.mappings.avoidance`), or None
+        self.post: ContactPostStep | None = None
+        if avoid or pinch:
+            # deferred: the post-step loads MuJoCo and daqp, which this method never needs
+            # without it
+            from retarget.mappings.avoidance import ContactPostStep
+
+            self.post = ContactPostStep(slave, master, avoid=avoid, pinch=pinch)
 
     def _tiled(self) -> tuple[FloatArray, FloatArray, FloatArray]:
         """Offset, lower and upper repeated for 2 * BLOCK_FRAMES frames (built on first use):
@@ -127,8 +139,15 @@ class SubspaceMapping(Mapping):
             yield block, n
 
     def map(self, q_master: ArrayLike) -> MappingResult:
-        """Map one frame or a recording; see :class:`~retarget.mappings.base.MappingResult`."""
+        """Map one frame or a recording; see :class:`~retarget.mappings.base.MappingResult`
+        (with the contact post-step, when on, applied after the clamp)."""
         arr = self._frames(q_master)
+        if self.post is not None:
+            q, clamped, frames = clamp_counts(
+                self._apply(arr, None, clamp=False), self._lower, self._upper
+            )
+            q = self.post.map_frames(arr, q)
+            return MappingResult(q=q, clamped=clamped, clamped_frames=frames)
         if arr.ndim == 1 or arr.shape[0] < 2 * BLOCK_FRAMES:
             q, clamped, frames = clamp_counts(
                 self._apply(arr, None, clamp=False), self._lower, self._upper
@@ -153,6 +172,13 @@ class SubspaceMapping(Mapping):
     def __call__(self, q_master: ArrayLike, out: FloatArray | None = None) -> FloatArray:
         """Map and clamp, without counting (the fast path). ``out``: an optional float64
         array of the output's shape, (n_slave,) or (T, n_slave), to write into and return."""
+        if self.post is not None:
+            q = self.map(q_master).q
+            if out is None:
+                return q
+            self._check_out(out, q.shape)
+            out[...] = q
+            return out
         if (
             out is None
             and type(q_master) is np.ndarray
@@ -170,19 +196,27 @@ class SubspaceMapping(Mapping):
             return result
         arr = self._frames(q_master)
         if out is not None:
-            shape = (*arr.shape[:-1], self._matrix.shape[1])
-            if (
-                type(out) is not np.ndarray
-                or out.shape != shape
-                or out.dtype != np.float64
-                or not out.flags.c_contiguous
-                or not out.flags.writeable
-            ):
-                raise InputError(
-                    f"out: expected a writeable, C-contiguous float64 array of shape {shape}, "
-                    f"got {type(out).__name__} of shape {getattr(out, 'shape', None)}"
-                )
+            self._check_out(out, (*arr.shape[:-1], self._matrix.shape[1]))
         return self._apply(arr, out, clamp=True)
+
+    @staticmethod
+    def _check_out(out: object, shape: tuple[int, ...]) -> None:
+        if (
+            type(out) is not np.ndarray
+            or out.shape != shape
+            or out.dtype != np.float64
+            or not out.flags.c_contiguous
+            or not out.flags.writeable
+        ):
+            raise InputError(
+                f"out: expected a writeable, C-contiguous float64 array of shape {shape}, "
+                f"got {type(out).__name__} of shape {getattr(out, 'shape', None)}"
+            )
+
+    def reset(self) -> None:
+        """Forget the contact post-step's previous frame (nothing else carries over)."""
+        if self.post is not None:
+            self.post.reset()
 
     def _unclamped(self, q_master: ArrayLike) -> FloatArray:
         return self._apply(self._frames(q_master), None, clamp=False)

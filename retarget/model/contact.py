@@ -47,7 +47,8 @@ from numpy.typing import ArrayLike, NDArray
 from retarget.errors import InputError
 from retarget.io.files import atomic_path
 from retarget.model.kinematics import HandKinematics
-from retarget.model.twin import mujoco_twin
+from retarget.model.resources import NativeOutput
+from retarget.model.twin import mujoco_twin, mujoco_xml
 
 if TYPE_CHECKING:
     from retarget.model.hand import Hand
@@ -83,6 +84,7 @@ class ContactGeometry:
     skipped: tuple[tuple[str, str, str], ...]
     tip_geoms: dict[str, IntArray]
     thumb: str | None
+    skipped_links: tuple[tuple[int, int], ...] = ()
 
     @property
     def has_geometry(self) -> bool:
@@ -176,6 +178,7 @@ def _build_geometry(twin: MujocoTwin) -> ContactGeometry:
         ),
         tip_geoms=tip_geoms,
         thumb=thumb,
+        skipped_links=tuple(sorted(skipped)),
     )
 
 
@@ -191,14 +194,49 @@ def contact_geometry(hand: Hand) -> ContactGeometry:
 
 
 def _contact_model(hand: Hand, margin: float) -> mujoco.MjModel:
-    """A copy of the twin's model whose geoms all have collision ``margin`` [m] (cached; never
-    written after it is made)."""
+    """The twin's model for contact queries (cached; never written after it is made): every
+    geom with collision ``margin`` [m] and the skipped link pairs excluded (MuJoCo then never
+    computes them), compiled from the twin's own text; should that not give the twin's
+    layout, a copy of the twin's model with the margin (skipped pairs are filtered anyway)."""
     models = _MODELS.setdefault(hand, {})
     if margin not in models:
-        model = copy.copy(mujoco_twin(hand).model)
-        model.geom_margin[:] = margin
-        models[margin] = model
+        twin = mujoco_twin(hand)
+        models[margin] = _excluding_model(twin, contact_geometry(hand), margin)
     return models[margin]
+
+
+def _excluding_model(twin: MujocoTwin, geometry: ContactGeometry, margin: float) -> mujoco.MjModel:
+    base = twin.model
+    welds = np.asarray(base.body_weldid, dtype=int)
+    with_geoms = set(np.asarray(base.geom_bodyid, dtype=int).tolist())
+    try:
+        with NativeOutput():
+            spec = mujoco.MjSpec.from_string(
+                mujoco_xml(twin.hand.source.xml, twin.hand.source.package_dirs)
+            )
+            for a, b in geometry.skipped_links:
+                for b1 in (int(x) for x in np.flatnonzero(welds == a)):
+                    for b2 in (int(x) for x in np.flatnonzero(welds == b)):
+                        if b1 in with_geoms and b2 in with_geoms:
+                            spec.add_exclude(
+                                bodyname1=base.body(b1).name, bodyname2=base.body(b2).name
+                            )
+            for geom in spec.geoms:
+                geom.margin = margin
+            model = spec.compile()
+        same = (
+            model.nq == base.nq
+            and model.ngeom == base.ngeom
+            and model.nbody == base.nbody
+            and all(model.geom(g).name == base.geom(g).name for g in range(base.ngeom))
+            and np.array_equal(model.jnt_qposadr, base.jnt_qposadr)
+        )
+    except (ValueError, RuntimeError):  # pragma: no cover - the twin compiled the same text
+        same = False
+    if not same:  # pragma: no cover
+        model = copy.copy(base)
+        model.geom_margin[:] = margin
+    return model
 
 
 # --------------------------------------------------------------------------- queries
@@ -239,6 +277,21 @@ class HandContacts:
         self._jac1 = np.zeros((3, self.model.nv))
         self._jac2 = np.zeros((3, self.model.nv))
         self._bodies = np.asarray(self.model.geom_bodyid, dtype=int)
+        self._ngeom = int(self.model.ngeom)
+        self._jacs = np.zeros((16, 2, 3, self.model.nv))
+        self._allowed_flat = self._allowed.reshape(-1)
+        # the compiled contact model excludes the skipped pairs itself (MuJoCo also skips
+        # bodies welded together); the fallback copy of the twin's model needs the filter
+        self._allowed_rows: list[list[bool]] | None = (
+            None
+            if self.model.nexclude or not self.geometry.skipped_links
+            else self._allowed.tolist()
+        )
+        #: contacts at or beyond this signed distance are not reported
+        self._limit = self.margin if self.margin > 0 else 1e-12
+        self._empty = Contacts(
+            np.zeros((0, 2), int), np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3))
+        )
         thumb = self.geometry.thumb
         self._pinch: list[tuple[str, list[tuple[int, int]]]] = []
         if thumb is not None:
@@ -272,25 +325,59 @@ class HandContacts:
             mujoco.mj_comPos(self.model, self.data)  # cdof, for mj_jac
 
     # ----------------------------------------------------------------- measures
-    def contacts(self) -> Contacts:
-        """The measured pairs closer than :attr:`margin` at the current configuration."""
+    def contacts(self, closest: bool = False) -> Contacts:
+        """The measured pairs closer than :attr:`margin` at the current configuration; with
+        ``closest``, only the closest contact of each geom pair (MuJoCo reports up to four
+        for two boxes)."""
         model, data = self.model, self.data
         mujoco.mj_collision(model, data)
-        ncon = int(data.ncon)
+        ncon = data.ncon
         if not ncon:
-            return Contacts(np.zeros((0, 2), int), np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3)))
+            return self._empty
         contact = data.contact
-        geoms = np.asarray(contact.geom, dtype=int)
-        keep = self._allowed[geoms[:, 0], geoms[:, 1]]
-        dist = np.asarray(contact.dist, dtype=float)
-        keep &= dist < self.margin if self.margin > 0 else dist <= 0.0
-        frame = np.asarray(contact.frame)
+        # a few dozen contacts at most: plain lists beat a chain of small numpy calls
+        dist = contact.dist.tolist()
+        geoms = contact.geom.tolist()
+        limit, allowed = self._limit, self._allowed_rows
+        best: dict[tuple[int, int], int] = {}
+        index: list[int] = []
+        for i in range(ncon):
+            d = dist[i]
+            if d >= limit:
+                continue
+            a, b = geoms[i]
+            if allowed is not None and not allowed[a][b]:
+                continue
+            if not closest:
+                index.append(i)
+                continue
+            j = best.get((a, b))
+            if j is None or d < dist[j]:
+                best[(a, b)] = i
+        if closest:
+            index = list(best.values())
+        if not index:
+            return self._empty
         return Contacts(
-            geoms=geoms[keep],
-            dist=dist[keep],
-            normal=frame[keep, :3],
-            pos=np.asarray(contact.pos)[keep],
+            geoms=np.array([geoms[i] for i in index], dtype=int),
+            dist=np.array([dist[i] for i in index]),
+            normal=contact.frame[index, :3],
+            pos=contact.pos[index],
         )
+
+    def min_distance(self) -> float:
+        """The smallest signed surface distance [m] of the measured pairs closer than
+        :attr:`margin` at the current configuration (inf when none is)."""
+        model, data = self.model, self.data
+        mujoco.mj_collision(model, data)
+        if not data.ncon:
+            return math.inf
+        contact = data.contact
+        geoms = contact.geom
+        dist = contact.dist
+        keep = self._allowed_flat[geoms[:, 0] * self._ngeom + geoms[:, 1]]
+        keep &= dist < self._limit
+        return float(dist[keep].min()) if keep.any() else math.inf
 
     def penetration(self) -> tuple[float, tuple[int, int] | None]:
         """(deepest overlap [m], 0 when none; its geom pair or None) at the current
@@ -348,18 +435,32 @@ class HandContacts:
         mujoco.mj_jac(model, data, self._jac2, None, p2, int(self._bodies[geoms[1]]))
         return np.asarray(normal @ (self._jac2 - self._jac1))
 
-    def rows(self, found: Contacts | None = None) -> tuple[FloatArray, FloatArray]:
+    def rows(
+        self, found: Contacts | None = None, closest: bool = True
+    ) -> tuple[FloatArray, FloatArray]:
         """(signed distances (k,) [m], their Jacobians (k, nv) w.r.t. ``qpos``) of the pairs
-        closer than :attr:`margin` (the configuration updated with ``jacobians=True``)."""
-        found = self.contacts() if found is None else found
+        closer than :attr:`margin`, the closest contact of each geom pair unless ``closest``
+        is False (the configuration updated with ``jacobians=True``).
+
+        A contact's row is ``n . (J(p2) - J(p1))``: the point Jacobians (``mj_jac``) at
+        ``p1 = pos - dist/2 n`` on the first geom and ``p2 = pos + dist/2 n`` on the second."""
+        found = self.contacts(closest) if found is None else found
         k = len(found)
-        rows = np.zeros((k, self.model.nv))
-        half = 0.5 * found.dist[:, None] * found.normal
-        p1s, p2s = found.pos - half, found.pos + half
-        for i in range(k):
-            g = (int(found.geoms[i, 0]), int(found.geoms[i, 1]))
-            rows[i] = self.distance_row(g, p1s[i], p2s[i], found.normal[i])
-        return found.dist.copy(), rows
+        nv = self.model.nv
+        if not k:
+            return np.zeros(0), np.zeros((0, nv))
+        if self._jacs.shape[0] < k:
+            self._jacs = np.zeros((2 * k, 2, 3, nv))
+        model, data, jacs = self.model, self.data, self._jacs
+        n = found.normal
+        half = (0.5 * found.dist)[:, None] * n
+        p1, p2 = found.pos - half, found.pos + half
+        bodies = self._bodies[found.geoms].tolist()
+        for i, (b1, b2) in enumerate(bodies):
+            mujoco.mj_jac(model, data, jacs[i, 0], None, p1[i], b1)
+            mujoco.mj_jac(model, data, jacs[i, 1], None, p2[i], b2)
+        difference = jacs[:k, 1] - jacs[:k, 0]
+        return found.dist.copy(), np.einsum("ik,ikv->iv", n, difference)
 
     def contact_links(self, depth: float = 0.0) -> set[str]:
         """Names of the links (URDF links; bodies welded to them too) of every measured pair

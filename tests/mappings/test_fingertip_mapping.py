@@ -37,7 +37,16 @@ def test_ik_round_trip_reaches_fk_targets_within_a_millimetre(name: str) -> None
     # Joint limits give IK local minima (from the origin, the human thumb ends in
     # thumb_rotate's limit for ~6% of uniform random poses, an SDH finger bends forward for a
     # backward-bent target for ~25%): a frame still > 0.1 mm off is retried from other starts.
-    ik = FingertipIK(hand, max_iterations=100, tolerance=1e-5, restarts=5, restart_threshold=1e-4)
+    # Random poses put fingers through each other, which the self-collision limit (on by
+    # default where a hand has collision geometry) refuses to reach: this is the IK alone.
+    ik = FingertipIK(
+        hand,
+        max_iterations=100,
+        tolerance=1e-5,
+        restarts=5,
+        restart_threshold=1e-4,
+        avoid_collisions=False,
+    )
     rng = np.random.default_rng(11)
     poses = rng.uniform(hand.lower, hand.upper, size=(16, hand.n))
     targets = kin.tip_positions(poses)

@@ -35,7 +35,8 @@ def test_every_method_names_its_options_class() -> None:
 
 def test_an_option_of_another_method_is_refused_with_the_valid_ones() -> None:
     with pytest.raises(
-        MappingError, match=r"the subspace method has no option 'scale'; its options: \(none\)"
+        MappingError,
+        match=r"the subspace method has no option 'scale'; its options: avoid_collisions, pinch$",
     ):
         retarget.mapping("human", "sdh8", scale=2)
     with pytest.raises(
@@ -88,4 +89,7 @@ def test_method_lookup_suggests_close_names() -> None:
         MappingError, match=r"unknown method 'fingertips' \(did you mean 'fingertip'"
     ):
         method_named("fingertips")
-    assert "scale" in option_names(FingertipOptions) and option_names(SubspaceOptions) == ()
+    assert "scale" in option_names(FingertipOptions) and option_names(SubspaceOptions) == (
+        "avoid_collisions",
+        "pinch",
+    )
