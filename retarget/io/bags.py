@@ -763,10 +763,14 @@ def _field(value: Any, name: str, where: str) -> Any:
         raise RecordingError(f"{where}: the message has no field {name!r}") from None
 
 
-def read_bag(path: str | Path, topic: str | None = None) -> Recording:
+def read_bag(
+    path: str | Path, topic: str | None = None, prefer: str | None = None, flag: str = "--topic"
+) -> Recording:
     """Read the ``sensor_msgs/msg/JointState`` messages of ``topic`` (default: the file's only
-    JointState topic) into a :class:`Recording` by joint name (see the module docstring); an
-    unfinished file (a killed recorder) is read up to its last whole chunk, with a note."""
+    JointState topic; among several, ``prefer`` when it is one of them) into a
+    :class:`Recording` by joint name (see the module docstring); an unfinished file (a killed
+    recorder) is read up to its last whole chunk, with a note. ``flag`` names the option that
+    chooses a topic, in the message that asks for one."""
     path = Path(path)
     label = label_of(path)
     require_ros(label, "reading")
@@ -789,12 +793,15 @@ def read_bag(path: str | Path, topic: str | None = None) -> Recording:
     if topic is None:
         if not joint_topics:
             raise RecordingError(f"{label}: no {JOINT_STATE} topic; the file's topics: {listing}")
-        if len({t.name for t in joint_topics}) > 1:
+        if prefer is not None and prefer in {t.name for t in joint_topics}:
+            topic = prefer
+        elif len({t.name for t in joint_topics}) > 1:
             raise RecordingError(
-                f"{label}: {len(joint_topics)} {JOINT_STATE} topics; choose one with --topic: "
+                f"{label}: {len(joint_topics)} {JOINT_STATE} topics; choose one with {flag}: "
                 f"{choice_list([t.describe() for t in joint_topics], 20)}"
             )
-        topic = joint_topics[0].name
+        else:
+            topic = joint_topics[0].name
     found = [(cid, c) for cid, c in sorted(scan.channels.items()) if c.topic == topic]
     if not found:
         raise RecordingError(f"{label}: no topic {quote(topic, 80)}; the file's topics: {listing}")

@@ -247,6 +247,11 @@ def test_map_of_a_teleop_bag_gives_the_joints_of_its_csv_twin(
     assert main(["map", "--from", "sdh8", "--to", "allegro", "--input", str(bag), "--topic",
                  JOINT_STATES_TOPIC, "--output", str(out), "--no-contacts"]) == 0  # fmt: skip
     assert len(rosbags_messages(out)[JOINT_STATES_TOPIC]) == stats["steps"]
+    # and replays through the loop: the operator's topic of a teleop bag
+    replayed = tmp_path / "replayed.csv"
+    assert main(["teleop", "--to", "dex3", "--source", f"replay:{bag}", "--replay-speed", "0",
+                 "--rate", "1000", "--record", str(replayed), "--quiet"]) == 0  # fmt: skip
+    assert len(read_recording(replayed)) == len(b)
 
 
 def test_teleop_with_an_arm_records_wrist_poses(tmp_path: Path) -> None:

@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from retarget.errors import RecordingError, SourceError, TeleopError
+from retarget.io.bags import INPUT_TOPIC, is_bag, read_bag
 from retarget.io.poses import PoseStream
 from retarget.io.recorder import read_recording_tolerant
 from retarget.io.recording import Recording
@@ -139,8 +140,15 @@ def load_replay(
     layout: DeviceLayout | None = None,
 ) -> Recording:
     """A recording to replay: ``.csv`` / ``.npz`` master joints (a recording cut short by a
-    crash is read up to its last complete line), or a device text file read with ``layout``."""
+    crash is read up to its last complete line), a ROS 2 bag (``.mcap``: its only
+    ``sensor_msgs/msg/JointState`` topic, or the operator's topic of a ``teleop --record``
+    bag, read up to its last whole chunk), or a device text file read with ``layout``."""
     path = Path(path)
+    if is_bag(path):
+        recording = read_bag(path, prefer=INPUT_TOPIC, flag="a bag with one JointState topic")
+        if recording.notice:
+            print(f"note: {recording.notice}", file=sys.stderr)
+        return recording
     if path.suffix.lower() in (".csv", ".npz"):
         recording, report = read_recording_tolerant(path)
         if report.truncated or report.from_journal:
