@@ -106,6 +106,23 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument("--calibration", metavar="FILE", help="operator calibration (JSON)")
     p.add_argument(
+        "--avoid-collisions",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="move every mapped pose the least distance out of the slave's self-collision, "
+        "within its limits (subspace, joint, geometric: a post-step, off by default; "
+        "fingertip: a constraint of the IK, on by default where the slave has collision "
+        "geometry; --no-avoid-collisions turns it off)",
+    )
+    p.add_argument(
+        "--pinch",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="where the master's thumb tip comes within the slave descriptor's [fingertip] "
+        "pinch_mm (default 20) of a fingertip, close the slave's corresponding tips to contact "
+        "(default: with --avoid-collisions; fingertip: on where the slave can oppose)",
+    )
+    p.add_argument(
         "--contacts",
         metavar="FILE.csv",
         help="write the slave's contact measures per frame (frame, time, penetration_mm, pair, "
@@ -147,6 +164,9 @@ def run(args: argparse.Namespace) -> int:
         raise MappingError(
             f"--table applies to --method joint only (the method is {args.method!r})"
         )
+    for name in ("avoid_collisions", "pinch"):
+        if getattr(args, name) is not None:
+            options[name] = getattr(args, name)
     if args.input_kind == "keypoints" and args.topic is not None:
         raise MappingError("--topic applies to --input-kind joints only")
     if args.input_kind != "keypoints":
@@ -215,6 +235,9 @@ def run(args: argparse.Namespace) -> int:
         print(f"residual: mean {result.residual.mean():.6g}, max {result.residual.max():.6g}{unit}")
     if not args.no_contacts:
         report = contact_report(m.slave, result.q, DEFAULT_TOLERANCE_MM)
+        post = getattr(m, "post", None)
+        if post is not None and post.avoid:
+            print(f"avoidance: {post.moved} of {frames} frames moved out of collision or pinched")
         print(report.summary())
         if contacts_path is not None:
             report.write_csv(contacts_path, times, force=args.force)

@@ -70,7 +70,7 @@ def pinch_threshold_mm(slave: Hand) -> float:
     """The slave's pinch threshold [mm]: its descriptor's ``[fingertip] pinch_mm`` (0: off),
     else :data:`DEFAULT_PINCH_MM`."""
     spec = slave.descriptor.fingertip
-    value = getattr(spec, "pinch_mm", None) if spec is not None else None
+    value = spec.pinch_mm if spec is not None else None
     return DEFAULT_PINCH_MM if value is None else float(value)
 
 

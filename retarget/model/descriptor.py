@@ -89,11 +89,16 @@ class DeltaSpec:
 class FingertipSpec:
     """Fingertip mapping settings: human finger -> this hand's fingertip key, the scale from
     human to robot fingertip positions, and an optional extra rotation (rpy, rad) from the human
-    hand frame into this hand's palm frame (identity when the hand follows the convention)."""
+    hand frame into this hand's palm frame (identity when the hand follows the convention).
+
+    ``pinch_mm``: the master's thumb-to-fingertip distance [mm] at or below which this hand's
+    corresponding tips close to contact (the pinch of :mod:`retarget.mappings.avoidance`,
+    fading out at 1.5 times it); 0 turns pinching off; None: the default (20 mm)."""
 
     map: Mapping[str, str]
     scale: float = 1.5
     rotation_rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    pinch_mm: float | None = None
 
 
 @dataclass(frozen=True)
@@ -286,7 +291,7 @@ def parse_descriptor(data: Mapping[str, Any], source: Path | None = None) -> Han
     fingertip = None
     if "fingertip" in data:
         table = _table(hand, "fingertip", data["fingertip"])
-        _check_keys(hand, "fingertip", table, ("map", "scale", "rotation_rpy"))
+        _check_keys(hand, "fingertip", table, ("map", "scale", "rotation_rpy", "pinch_mm"))
         correspondence = {
             _choice(hand, "fingertip.map", human, HUMAN_FINGERS): _choice(
                 hand, f"fingertip.map.{human}", robot, tuple(fingertips) or ("(none defined)",)
@@ -296,12 +301,20 @@ def parse_descriptor(data: Mapping[str, Any], source: Path | None = None) -> Han
         scale = _number(hand, "fingertip.scale", table.get("scale", 1.5))
         if scale <= 0:
             raise _fail(hand, "fingertip.scale", f"must be > 0, got {scale}")
+        pinch = None
+        if "pinch_mm" in table:
+            pinch = _number(hand, "fingertip.pinch_mm", table["pinch_mm"])
+            if pinch < 0:
+                raise _fail(
+                    hand, "fingertip.pinch_mm", f"must be >= 0 [mm] (0: no pinch), got {pinch}"
+                )
         fingertip = FingertipSpec(
             map=MappingProxyType(correspondence),
             scale=scale,
             rotation_rpy=_triple(
                 hand, "fingertip.rotation_rpy", table.get("rotation_rpy", [0.0, 0.0, 0.0])
             ),
+            pinch_mm=pinch,
         )
     mount_table = _table(hand, "mount", data.get("mount", {}))
     _check_keys(hand, "mount", mount_table, ("xyz", "rpy"))
@@ -449,6 +462,8 @@ def descriptor_to_toml(descriptor: HandDescriptor) -> str:
             f"scale = {_toml_value(spec.scale)}",
             f"rotation_rpy = {_toml_value(list(spec.rotation_rpy))}",
         ]
+        if spec.pinch_mm is not None:
+            lines.append(f"pinch_mm = {_toml_value(spec.pinch_mm)}")
     if descriptor.mount != Mount():
         lines += [
             "",

@@ -14,7 +14,7 @@ import pytest
 import retarget
 from retarget.bench.quality import QualityInput, quality_row
 from retarget.cli.main import main
-from retarget.errors import MappingError
+from retarget.errors import DescriptorError, MappingError
 from retarget.io.bundled import demo_recording_path
 from retarget.io.recording import read_recording
 from retarget.mappings.avoidance import (
@@ -26,7 +26,10 @@ from retarget.mappings.avoidance import (
 )
 from retarget.mappings.options import GeometricOptions, JointOptions, SubspaceOptions
 from retarget.model.contact import ContactReport, contact_report, tip_pinch_distances
+from retarget.model.descriptor import descriptor_to_toml
 from retarget.model.kinematics import HandKinematics
+from retarget.model.registry import clear_cache
+from retarget.model.resources import robots_dir
 
 
 def _demo_q(stride: int = 1) -> np.ndarray:
@@ -227,3 +230,50 @@ def test_collision_rows_are_the_same_in_the_direct_qp_and_in_mink_solve_ik() -> 
         A, lower = ik.collision.rows(configuration.mink)
         assert np.all(A @ step >= lower - 1e-9)  # the limit holds in the step
     assert checked >= 10
+
+
+# --------------------------------------------------------------------------- descriptor
+def _allegro_copy(folder: Path, name: str, fingertip_extra: str) -> Path:
+    text = (robots_dir() / "allegro.toml").read_text()
+    text = text.replace('name = "allegro"', f'name = "{name}"')
+    text = text.replace("scale = 1.25\n", f"scale = 1.25\n{fingertip_extra}\n")
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / f"{name}.toml").write_text(text, encoding="utf-8")
+    clear_cache()
+    return folder
+
+
+def test_descriptor_pinch_threshold_sets_and_turns_off_the_pinch(tmp_path: Path) -> None:
+    registry = _allegro_copy(tmp_path, "allegro_wide", "pinch_mm = 35.0")
+    wide = retarget.load_hand("allegro_wide", registry=registry)
+    assert wide.descriptor.fingertip is not None and wide.descriptor.fingertip.pinch_mm == 35.0
+    assert pinch_threshold_mm(wide) == 35.0
+    assert "pinch_mm = 35.0" in descriptor_to_toml(wide.descriptor)
+    m = retarget.mapping("human", wide, "fingertip")
+    assert m.pinches and m.pinch_mm == 35.0
+    registry = _allegro_copy(tmp_path / "off", "allegro_nopinch", "pinch_mm = 0")
+    off = retarget.load_hand("allegro_nopinch", registry=registry)
+    assert not retarget.mapping("human", off, "fingertip").pinches
+    post = retarget.mapping("human", off, "joint", avoid_collisions=True).post
+    assert post is not None and post.avoid and not post.pinch
+
+
+def test_descriptor_pinch_threshold_must_not_be_negative(tmp_path: Path) -> None:
+    registry = _allegro_copy(tmp_path, "allegro_bad", "pinch_mm = -1")
+    with pytest.raises(
+        DescriptorError,
+        match=r"hand 'allegro_bad': field 'fingertip.pinch_mm': must be >= 0 \[mm\] \(0: no pinch\), got -1",
+    ):
+        retarget.load_hand("allegro_bad", registry=registry)
+
+
+def test_map_avoid_collisions_flags(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "out.csv"
+    args = ["map", "--from", "human", "--to", "allegro", "--input", str(demo_recording_path())]
+    assert main([*args, "--output", str(out), "--avoid-collisions"]) == 0
+    printed = capsys.readouterr().out
+    assert "avoidance: 151 of 679 frames moved out of collision or pinched" in printed
+    assert "deepest self-penetration 0.00 mm, 0.0% of 679 frames" in printed
+    fingertip = [*args, "--output", str(out), "--method", "fingertip"]
+    assert main([*fingertip, "--no-avoid-collisions", "--no-pinch"]) == 0
+    assert "deepest self-penetration 9.79 mm, 45.2% of 679 frames" in capsys.readouterr().out
