@@ -35,6 +35,7 @@ COMMANDS: tuple[tuple[str, str, str], ...] = (
     ("demo", "retarget.cli.demo", "the main job: map the bundled demo onto every hand, view it"),
     ("follow", "retarget.cli.follow", "an arm carrying a hand follows wrist poses"),
     ("teleop", "retarget.cli.teleop", "run the live teleoperation loop"),
+    ("track", "retarget.cli.track", "track a hand in a video or camera (MediaPipe keypoints)"),
     ("recover", "retarget.cli.recover", "finish a recording a crash left unfinished (FILE.npz)"),
     ("view", "retarget.cli.view", "view a master-slave pair live in the browser (meshcat)"),
     ("render", "retarget.cli.view", "write a master-slave pair view as one HTML file"),

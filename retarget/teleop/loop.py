@@ -1,7 +1,9 @@
 """The rate-controlled teleoperation loop: source -> input guard -> mapping -> safety -> sinks.
 
 Every tick (default 100 Hz) :class:`TeleopLoop` polls its source for the newest frame,
-rejects bad frames (:class:`~retarget.teleop.safety.InputGuard`), optionally filters, maps the
+rejects bad frames (:class:`~retarget.teleop.safety.InputGuard`; a hand tracker's keypoint
+frame is first checked for its hand, confidence and side, then the master is fitted to its
+keypoints), optionally filters, maps the
 master frame to the slave with a :class:`~retarget.mappings.base.Mapping`, makes the result
 safe (:class:`~retarget.teleop.safety.Safety`: limits, velocity, watchdog), optionally moves
 an arm after a tracked wrist (:class:`retarget.arm.follower.ArmFollower`), and hands the resulting
@@ -63,7 +65,8 @@ from typing import TYPE_CHECKING, Any, TextIO
 import numpy as np
 from numpy.typing import NDArray
 
-from retarget.errors import TeleopError
+from retarget.errors import RetargetError, TeleopError
+from retarget.mappings.keypoint_layouts import to_mediapipe
 from retarget.teleop.filters import Filter
 from retarget.teleop.safety import InputGuard, Safety, SafetyConfig
 from retarget.teleop.sinks.base import Command, Sink
@@ -175,7 +178,9 @@ class TeleopLoop:
             self.config.input_margin,
             workspace=self.config.wrist_workspace,
             jump=self.config.wrist_jump,
+            min_confidence=self.config.min_confidence,
         )
+        self._fit_warned = False
         self.safety = Safety(self.slave, self.config, start)
         self._last_command: FloatArray = self.safety.command.copy()
         self._recovering = False
@@ -250,7 +255,7 @@ class TeleopLoop:
         target: FloatArray | None = None
         fresh_stamp: float | None = None
         if frame is not None:
-            q = self.guard.check(frame.q)
+            q = self._master_values(frame)
             if q is not None:
                 target, fresh_stamp = self._map_frame(q, _finite_stamp(frame.stamp), t)
             if frame.wrist is not None and self.pose_source is None:
@@ -260,6 +265,28 @@ class TeleopLoop:
             if pose is not None and pose.wrist is not None:
                 self._take_wrist(pose.wrist, t)
         return target, fresh_stamp
+
+    def _master_values(self, frame: Frame) -> FloatArray | None:
+        """The master's joint values of ``frame`` if it passes the guard, else None (counted):
+        a joint frame's ``q``; for a hand tracker's keypoint frame whose hand, confidence and
+        side pass (:meth:`~retarget.teleop.safety.InputGuard.check_tracked`), the keypoints
+        fitted to the master by the mapping's own fit
+        (:attr:`~retarget.mappings.base.Mapping.keypoint_fit`, warm-started frame to frame)."""
+        if frame.kind != "keypoints":
+            return self.guard.check(frame.q)
+        points = frame.keypoints
+        if not self.guard.check_tracked(points is not None, frame.confidence, frame.handedness):
+            return None
+        assert points is not None
+        try:
+            q = self.mapping.keypoint_fit.fit_frame(to_mediapipe(points, frame.layout))
+        except RetargetError as exc:
+            self.guard.reject_fit(str(exc))
+            if not self._fit_warned:
+                self._fit_warned = True
+                self._warn(f"keypoint frames rejected: {exc}")
+            return None
+        return self.guard.check(q)
 
     def _poll(self, source: Source, role: str, wall: float) -> Frame | None:
         """Poll ``source`` (its ``role``: ``source`` or ``pose_source``) at wall time

@@ -3,7 +3,12 @@
 :class:`InputGuard` checks each master frame before it is mapped: a frame with a NaN or Inf
 value, the wrong length, or a value further than ``input_margin`` outside the master's joint
 limits is *rejected* (counted by reason; the loop keeps the last good command). Values within
-the margin are clamped to the limits (counted as input clamps).
+the margin are clamped to the limits (counted as input clamps). A hand tracker's keypoint
+frame is checked first (:meth:`InputGuard.check_tracked`): one without a hand or with a
+confidence below ``min_confidence`` is rejected as ``low_confidence``, one of the other hand
+(its handedness is not the master's side) as ``wrong_side``; keypoints the master cannot be
+fitted to (a master that is not the human model) count as ``keypoint_fit``. The fitted
+joint values then pass the checks above like any frame.
 
 :class:`Safety` turns the mapped target into the command sent to the robot, every tick:
 
@@ -49,7 +54,14 @@ if TYPE_CHECKING:
 FloatArray = NDArray[np.float64]
 MAX_STEP_S = 0.05
 STATES = ("live", "hold", "safe")
-REJECT_REASONS = ("non_finite", "out_of_range", "shape")
+REJECT_REASONS = (
+    "non_finite",
+    "out_of_range",
+    "shape",
+    "low_confidence",
+    "wrong_side",
+    "keypoint_fit",
+)
 WRIST_REJECT_REASONS = ("wrist_non_finite", "wrist_workspace", "wrist_jump")
 OUTPUT_REJECT_REASONS = ("mapping_non_finite", "arm_non_finite", "command_non_finite")
 
@@ -65,7 +77,9 @@ class SafetyConfig:
     ``safe_pose``: slave joint values; None = the slave's origin.
     ``wrist_workspace`` [m]: half-width of the box around the first accepted wrist position
     that later wrist positions must stay in; ``wrist_jump`` [m]: the largest move between two
-    consecutive wrist poses (both > 0).
+    consecutive wrist poses (both > 0). ``min_confidence`` in [0, 1]: keypoint frames of a
+    hand tracker with a lower confidence are rejected (MediaPipe's is its handedness score,
+    at least 0.5 for any hand it reports; 0 for a frame without a hand).
     """
 
     input_margin: float = 0.5
@@ -76,6 +90,7 @@ class SafetyConfig:
     safe_pose: tuple[float, ...] | None = None
     wrist_workspace: float = 2.0
     wrist_jump: float = 0.1
+    min_confidence: float = 0.6
 
     def __post_init__(self) -> None:
         checks = (
@@ -86,6 +101,7 @@ class SafetyConfig:
             ("safe_speed", 0 < self.safe_speed <= 1),
             ("wrist_workspace", self.wrist_workspace > 0),
             ("wrist_jump", self.wrist_jump > 0),
+            ("min_confidence", 0 <= self.min_confidence <= 1),
         )
         for name, ok in checks:
             value = getattr(self, name)
@@ -93,7 +109,8 @@ class SafetyConfig:
                 raise TeleopError(
                     f"safety option {name}={value!r} is invalid: input_margin >= 0, "
                     "0 < velocity_scale <= 1, stale_after > 0, safe_after >= stale_after, "
-                    "0 < safe_speed <= 1, wrist_workspace > 0 [m], wrist_jump > 0 [m]"
+                    "0 < safe_speed <= 1, wrist_workspace > 0 [m], wrist_jump > 0 [m], "
+                    "0 <= min_confidence <= 1"
                 )
 
 
@@ -114,6 +131,7 @@ class InputGuard:
     margin: float = 0.5
     workspace: float = 2.0
     jump: float = 0.1
+    min_confidence: float = 0.6
     rejected: dict[str, int] = field(
         default_factory=lambda: dict.fromkeys(REJECT_REASONS + WRIST_REJECT_REASONS, 0)
     )
@@ -153,6 +171,31 @@ class InputGuard:
         if self.anchor is None:
             self.anchor = position
         return arr
+
+    def check_tracked(self, has_hand: bool, confidence: float | None, handedness: str) -> bool:
+        """Whether a hand tracker's keypoint frame may be fitted: it has a hand
+        (``has_hand``), a ``confidence`` (None: the tracker gives none) of at least
+        ``min_confidence`` and a ``handedness`` (``""``: unknown) that is the master's side;
+        else it is rejected and counted (``low_confidence``, ``wrong_side``)."""
+        if not has_hand:
+            self._reject("low_confidence", "no hand in the tracker's frame")
+            return False
+        if confidence is not None and not confidence >= self.min_confidence:
+            self._reject(
+                "low_confidence", f"confidence {confidence:.3g} < minimum {self.min_confidence:g}"
+            )
+            return False
+        side = self.master.side
+        if handedness and side in ("left", "right") and handedness != side:
+            self._reject(
+                "wrong_side", f"a {handedness} hand; the master {self.master.name!r} is {side}"
+            )
+            return False
+        return True
+
+    def reject_fit(self, detail: str) -> None:
+        """Count a keypoint frame whose keypoints could not be fitted (``keypoint_fit``)."""
+        self._reject("keypoint_fit", detail)
 
     def check(self, q: ArrayLike) -> FloatArray | None:
         """The frame clamped to the master's limits, or None if it is rejected (not numbers

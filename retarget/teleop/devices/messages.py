@@ -8,6 +8,24 @@ One ZeroMQ message (a single frame, PUB/SUB, no topic prefix) is one UTF-8 JSON 
      "wrist": {"position": [x, y, z],        # optional: wrist pose in the tracker's world
                "quaternion": [x, y, z, w]}}  # frame, metres; quaternion order x, y, z, w
 
+A *keypoint message* (a hand tracker: ``retarget track``) carries tracked keypoints instead of
+joint values::
+
+    {"keypoints": [[x, y, z], ...],          # k points [m] in the layout's order, or null:
+                                             # no hand in this frame
+     "layout": "mediapipe",                  # optional: mediapipe (21, default), openxr (26),
+                                             # mano (21): retarget.mappings.keypoint_layouts
+     "handedness": "right",                  # optional: "right" | "left" | "" (unknown)
+     "confidence": 0.97,                     # optional: the tracker's confidence in [0, 1]
+                                             # (MediaPipe: its handedness score); 0 for null
+     "stamp": 1765600000.123,                # as above (the camera frame's capture time)
+     "wrist": {...}}                         # optional, as above
+
+The receiving loop fits the master (the human model) to the keypoints; frames whose
+confidence is below the loop's ``min_confidence``, frames without a hand and frames of the
+other hand are rejected and counted (:mod:`retarget.teleop.safety`). Other fields (a
+tracker's ``frame`` counter) are ignored.
+
 ``names`` and ``values`` have the same length; a glove stream carries every joint of the
 master hand (any order), a command stream
 (:class:`~retarget.teleop.sinks.publisher.ZmqPublisher`) every joint of the slave plus
@@ -31,7 +49,10 @@ exception, in time linear in the message's size. Its limits:
   integers of any number of digits beyond that (integers are read as floats, never as
   Python ``int``, so no digit limit or ``OverflowError`` applies);
 * ``bad_fields``, ``bad_names``, ``bad_values``, ``bad_wrist``: a field missing or of the
-  wrong type or length.
+  wrong type or length;
+* ``bad_keypoints``: ``keypoints`` not a list of the layout's number of ``[x, y, z]`` lists
+  (or null), an unknown ``layout``, ``handedness`` not ``right``, ``left`` or ``""``, or
+  ``confidence`` not a number in [0, 1].
 """
 
 from __future__ import annotations
@@ -46,6 +67,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from retarget.errors import MessageError
 from retarget.io.poses import matrix_to_quat, quat_to_matrix
+from retarget.mappings.keypoint_layouts import LAYOUTS
 
 FloatArray = NDArray[np.float64]
 #: the default largest message [bytes]
@@ -63,7 +85,10 @@ MALFORMED_REASONS = (
     "bad_names",
     "bad_values",
     "bad_wrist",
+    "bad_keypoints",
 )
+#: the sides a keypoint message may name (``""``: unknown)
+HANDEDNESS = ("right", "left", "")
 #: +1 for the bytes that open an array or object, -1 for those that close one, else 0
 _BRACKET_STEP = np.zeros(256, dtype=np.int8)
 _BRACKET_STEP[[ord("["), ord("{")]] = 1
@@ -75,13 +100,22 @@ _NOT_STRUCTURE = bytes(sorted(set(range(256)) - set(b'"[]{}')))
 
 @dataclass(frozen=True)
 class Message:
-    """A decoded message; ``wrist`` is ``T_world_wrist`` (4, 4) [m] or None."""
+    """A decoded message; ``wrist`` is ``T_world_wrist`` (4, 4) [m] or None.
+
+    A keypoint message has ``kind == "keypoints"``, no names or values, ``keypoints`` (k, 3)
+    [m] in ``layout`` (None: no hand in the frame), ``handedness`` (``right``, ``left`` or
+    ``""``) and ``confidence`` in [0, 1] (None: the sender gave none; 0 without a hand)."""
 
     names: tuple[str, ...]
     values: FloatArray
     stamp: float
     wrist: FloatArray | None = None
     state: str = ""
+    kind: str = "joints"
+    keypoints: FloatArray | None = None
+    layout: str = "mediapipe"
+    handedness: str = ""
+    confidence: float | None = None
 
 
 def encode_message(
@@ -104,6 +138,37 @@ def encode_message(
         }
     if state:
         obj["state"] = state
+    return json.dumps(obj, allow_nan=False).encode("utf-8")
+
+
+def encode_keypoint_message(
+    keypoints: ArrayLike | None,
+    stamp: float,
+    handedness: str = "",
+    confidence: float | None = None,
+    layout: str = "mediapipe",
+    wrist: ArrayLike | None = None,
+) -> bytes:
+    """The JSON bytes of one keypoint message (module docstring): ``keypoints`` (k, 3) [m]
+    in ``layout``, or None for a frame without a hand (its confidence is then 0)."""
+    obj: dict[str, object] = {"stamp": float(stamp)}
+    if keypoints is None:
+        obj["keypoints"] = None
+        confidence = 0.0
+    else:
+        obj["keypoints"] = [[float(v) for v in p] for p in np.asarray(keypoints, dtype=float)]
+    if layout != "mediapipe":
+        obj["layout"] = layout
+    if handedness:
+        obj["handedness"] = handedness
+    if confidence is not None:
+        obj["confidence"] = float(confidence)
+    if wrist is not None:
+        t = np.asarray(wrist, dtype=float)
+        obj["wrist"] = {
+            "position": [float(v) for v in t[:3, 3]],
+            "quaternion": [float(v) for v in matrix_to_quat(t[:3, :3])],
+        }
     return json.dumps(obj, allow_nan=False).encode("utf-8")
 
 
@@ -187,6 +252,49 @@ def _wrist(raw: object) -> FloatArray:
     return wrist
 
 
+def _keypoint_message(obj: dict[str, object], stamp: float) -> Message:
+    """The keypoint message ``obj`` (it has ``keypoints``), checked (module docstring)."""
+    layout = obj.get("layout", "mediapipe")
+    if not isinstance(layout, str) or layout not in LAYOUTS:
+        raise MessageError(
+            "bad_keypoints", f"'layout' must be one of {', '.join(LAYOUTS)} (default mediapipe)"
+        )
+    size = LAYOUTS[layout].size
+    handedness = obj.get("handedness", "")
+    if not isinstance(handedness, str) or handedness not in HANDEDNESS:
+        raise MessageError("bad_keypoints", "'handedness' must be 'right', 'left' or ''")
+    confidence: float | None = None
+    if "confidence" in obj:
+        raw = obj["confidence"]
+        if not isinstance(raw, (int, float)) or isinstance(raw, bool) or not 0 <= raw <= 1:
+            raise MessageError("bad_keypoints", "'confidence' must be a number in [0, 1]")
+        confidence = float(raw)
+    points = obj["keypoints"]
+    keypoints: FloatArray | None = None
+    if points is None:
+        confidence = 0.0
+    else:
+        if not isinstance(points, list) or len(points) != size:
+            raise MessageError(
+                "bad_keypoints",
+                f"'keypoints' must be a list of {size} [x, y, z] points ({layout} layout) or null",
+            )
+        rows = [_numbers(p, 3, "bad_keypoints", f"'keypoints'[{k}]") for k, p in enumerate(points)]
+        keypoints = np.stack(rows)
+    wrist = _wrist(obj["wrist"]) if "wrist" in obj else None
+    return Message(
+        (),
+        np.zeros(0),
+        stamp,
+        wrist,
+        kind="keypoints",
+        keypoints=keypoints,
+        layout=layout,
+        handedness=handedness,
+        confidence=confidence,
+    )
+
+
 def decode_message(
     data: bytes | bytearray | memoryview, max_bytes: int = MAX_BYTES, need_values: bool = True
 ) -> Message:
@@ -194,13 +302,16 @@ def decode_message(
     or raises :class:`MessageError` with its reason, and nothing else (module docstring).
 
     ``need_values``: the message must carry ``names`` and ``values`` (a glove or command
-    stream); False accepts a pose-only message (``wrist`` without them)."""
+    stream) or ``keypoints`` (a hand tracker); False accepts a pose-only message (``wrist``
+    without them)."""
     if len(data) > max_bytes:
         raise MessageError("oversized", f"{len(data)} bytes > limit {max_bytes}")
     obj = _load_json(bytes(data))
     if not isinstance(obj, dict):
         raise MessageError("not_json", "the message must be a JSON object")
     stamp = _stamp(obj)
+    if "keypoints" in obj:
+        return _keypoint_message(obj, stamp)
     names: tuple[str, ...] = ()
     values = np.zeros(0)
     if "names" in obj or "values" in obj or need_values:

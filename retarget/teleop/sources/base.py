@@ -3,7 +3,9 @@
 A source produces :class:`Frame` objects: the master hand's joint values (master joint
 order, radians or metres), the time they were measured (``stamp``, seconds on the
 ``time.time()`` clock, which the latency statistics compare with the command time) and
-optionally the wrist pose ``T_world_wrist``. :meth:`Source.poll` never blocks: it returns the
+optionally the wrist pose ``T_world_wrist``. A hand tracker's frame carries keypoints instead of
+joint values (``keypoints`` in ``layout``, with ``handedness`` and ``confidence``; ``q`` is
+empty): the loop checks them and fits the master to them. :meth:`Source.poll` never blocks: it returns the
 newest frame that arrived since the last poll, or None; frames that arrived and were
 superseded by a newer one before the poll count as ``dropped``.
 """
@@ -22,11 +24,21 @@ FloatArray = NDArray[np.float64]
 @dataclass(frozen=True)
 class Frame:
     """One operator frame: master joint values ``q`` (n,), ``stamp`` [s, time.time() clock],
-    optional wrist pose ``wrist`` = ``T_world_wrist`` (4, 4) [m]."""
+    optional wrist pose ``wrist`` = ``T_world_wrist`` (4, 4) [m].
+
+    A keypoint frame (a hand tracker) has ``kind == "keypoints"``, an empty ``q`` and
+    ``keypoints`` (k, 3) [m] in ``layout`` (:mod:`retarget.mappings.keypoint_layouts`; None: no
+    hand in the frame), the tracker's ``handedness`` (``right``, ``left``, ``""`` unknown) and
+    ``confidence`` in [0, 1] (None: none given; 0 without a hand)."""
 
     q: FloatArray
     stamp: float
     wrist: FloatArray | None = None
+    kind: str = "joints"
+    keypoints: FloatArray | None = None
+    layout: str = "mediapipe"
+    handedness: str = ""
+    confidence: float | None = None
 
 
 class Source(ABC):

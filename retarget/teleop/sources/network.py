@@ -1,8 +1,10 @@
-"""Glove frames or wrist poses from another process or machine, over ZeroMQ.
+"""Glove frames, tracked hand keypoints or wrist poses from another process or machine, over ZeroMQ.
 
 :class:`ZmqSource` subscribes to a PUB socket; each message is one JSON object in the format
 of :mod:`retarget.teleop.devices.messages` (``names``, ``values`` [rad or m], ``stamp`` [s
-since the epoch], optional ``wrist``). Malformed messages are dropped and counted by reason.
+since the epoch], optional ``wrist``; or a hand tracker's ``keypoints`` with ``handedness``
+and ``confidence``, passed on as a keypoint :class:`~retarget.teleop.sources.base.Frame`
+that the loop checks and fits). Malformed messages are dropped and counted by reason.
 
 Nothing a sender does stops the source or stalls the loop that polls it:
 
@@ -138,6 +140,17 @@ class ZmqSource(Source):
                 self.malformed["bad_fields"] += 1
                 return None
             return Frame(np.zeros(0), message.stamp, message.wrist)
+        if message.kind == "keypoints":  # the loop checks and fits them
+            return Frame(
+                np.zeros(0),
+                message.stamp,
+                message.wrist,
+                kind="keypoints",
+                keypoints=message.keypoints,
+                layout=message.layout,
+                handedness=message.handedness,
+                confidence=message.confidence,
+            )
         order = self._order.get(message.names)
         if order is None:
             if sorted(message.names) != sorted(self.names):
