@@ -76,12 +76,15 @@ SUFFIX = ".mcap"
 EXTRA = "ros"
 JOINT_STATE = "sensor_msgs/msg/JointState"
 POSE_STAMPED = "geometry_msgs/msg/PoseStamped"
+VECTOR3_STAMPED = "geometry_msgs/msg/Vector3Stamped"
 #: the slave's joints (``retarget map --output``, the live loop's commands)
 JOINT_STATES_TOPIC = "/retarget/joint_states"
 #: the master's joints as the live loop received them
 INPUT_TOPIC = "/retarget/input/joint_states"
 #: wrist poses (``T_world_wrist``) as the live loop accepted them
 WRIST_TOPIC = "/retarget/wrist_pose"
+#: the master's subspace coordinates t (x spread, y size, z curl) with each operator frame
+SUBSPACE_TOPIC = "/retarget/subspace"
 WRIST_FRAME = "world"
 #: the rate a recording without a ``time`` is stamped at [Hz] (the viewer's default too)
 DEFAULT_RATE_HZ = 50.0
@@ -109,6 +112,16 @@ POSE_STAMPED_DEFINITION = (
     f"{_SEPARATOR}\nMSG: geometry_msgs/Point\nfloat64 x\nfloat64 y\nfloat64 z\n"
     f"{_SEPARATOR}\nMSG: geometry_msgs/Quaternion\nfloat64 x\nfloat64 y\nfloat64 z\nfloat64 w\n"
 )
+VECTOR3_STAMPED_DEFINITION = (
+    "std_msgs/Header header\ngeometry_msgs/Vector3 vector\n"
+    + _HEADER_DEFS
+    + f"{_SEPARATOR}\nMSG: geometry_msgs/Vector3\nfloat64 x\nfloat64 y\nfloat64 z\n"
+)
+_DEFINITIONS = {
+    "joints": (JOINT_STATE, JOINT_STATE_DEFINITION),
+    "pose": (POSE_STAMPED, POSE_STAMPED_DEFINITION),
+    "vector": (VECTOR3_STAMPED, VECTOR3_STAMPED_DEFINITION),
+}
 
 
 def missing_extra(label: str, doing: str) -> RecordingError:
@@ -219,23 +232,42 @@ class PoseStampedEncoder:
         return b"".join((_CDR_LE, _stamp(stamp_ns), self._middle, pose))
 
 
+class Vector3StampedEncoder:
+    """``geometry_msgs/msg/Vector3Stamped`` messages in ``frame_id`` from 3 values."""
+
+    def __init__(self, frame_id: str = "") -> None:
+        middle = _Cdr(offset=8)
+        middle.string(frame_id)
+        middle.align(8)
+        self._middle = middle.value()
+
+    def encode(self, stamp_ns: int, vector: ArrayLike) -> bytes:
+        """One message from ``vector`` (3,)."""
+        values = np.asarray(vector, dtype="<f8")
+        if values.shape != (3,):
+            raise RecordingError(f"a Vector3Stamped needs 3 values, got shape {values.shape}")
+        return b"".join((_CDR_LE, _stamp(stamp_ns), self._middle, values.tobytes()))
+
+
 @dataclass(frozen=True)
 class TopicSpec:
     """A topic to write: ``name``, ``kind`` (``joints``: JointState of ``joint_names``;
-    ``pose``: PoseStamped in ``frame_id``)."""
+    ``pose``: PoseStamped in ``frame_id``; ``vector``: Vector3Stamped)."""
 
     name: str
     kind: str = "joints"
     joint_names: tuple[str, ...] = ()
     frame_id: str = ""
 
-    def encoder(self) -> JointStateEncoder | PoseStampedEncoder:
+    def encoder(self) -> JointStateEncoder | PoseStampedEncoder | Vector3StampedEncoder:
         if self.kind == "joints":
             return JointStateEncoder(self.joint_names, self.frame_id)
         if self.kind == "pose":
             return PoseStampedEncoder(self.frame_id or WRIST_FRAME)
+        if self.kind == "vector":
+            return Vector3StampedEncoder(self.frame_id)
         raise RecordingError(
-            f"topic {self.name}: kind must be 'joints' or 'pose', not {self.kind!r}"
+            f"topic {self.name}: kind must be 'joints', 'pose' or 'vector', not {self.kind!r}"
         )
 
 
@@ -247,6 +279,11 @@ def joints_topic(name: str, joint_names: Sequence[str]) -> TopicSpec:
 def pose_topic(name: str = WRIST_TOPIC, frame_id: str = WRIST_FRAME) -> TopicSpec:
     """A PoseStamped topic in ``frame_id``."""
     return TopicSpec(name, "pose", (), frame_id)
+
+
+def vector_topic(name: str = SUBSPACE_TOPIC) -> TopicSpec:
+    """A Vector3Stamped topic."""
+    return TopicSpec(name, "vector")
 
 
 def _check_topic(name: str) -> None:
@@ -271,11 +308,9 @@ def _ros_writer(stream: Any, specs: Sequence[TopicSpec], chunk_size: int) -> tup
     schemas: dict[str, int] = {}
     channels = []
     for spec in specs:
-        datatype, text = (
-            (JOINT_STATE, JOINT_STATE_DEFINITION)
-            if spec.kind == "joints"
-            else (POSE_STAMPED, POSE_STAMPED_DEFINITION)
-        )
+        if spec.kind not in _DEFINITIONS:
+            raise RecordingError(f"topic {spec.name}: unknown kind {spec.kind!r}")
+        datatype, text = _DEFINITIONS[spec.kind]
         if datatype not in schemas:
             schemas[datatype] = writer.register_schema(datatype, "ros2msg", text.encode())
         channels.append(writer.register_channel(spec.name, "cdr", schemas[datatype]))

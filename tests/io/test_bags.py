@@ -28,10 +28,14 @@ from retarget.io.bags import (
     JOINT_STATES_TOPIC,
     POSE_STAMPED,
     POSE_STAMPED_DEFINITION,
+    SUBSPACE_TOPIC,
+    VECTOR3_STAMPED,
+    VECTOR3_STAMPED_DEFINITION,
     WRIST_TOPIC,
     BagRecorder,
     JointStateEncoder,
     PoseStampedEncoder,
+    Vector3StampedEncoder,
     bag_topics,
     joints_topic,
     pose_topic,
@@ -77,6 +81,7 @@ def test_our_messages_are_the_bytes_mcap_ros2_writes() -> None:
     writer = ros2_writer.Writer(buffer)
     js = writer.register_msgdef(JOINT_STATE, JOINT_STATE_DEFINITION)
     ps = writer.register_msgdef(POSE_STAMPED, POSE_STAMPED_DEFINITION)
+    vs = writer.register_msgdef(VECTOR3_STAMPED, VECTOR3_STAMPED_DEFINITION)
     stamp = 1_765_600_000_123_456_789
     positions = [0.5, -1.25, 3.0, 1e-9, -0.0]
     header = {"stamp": {"sec": stamp // 10**9, "nanosec": stamp % 10**9}, "frame_id": ""}
@@ -106,11 +111,14 @@ def test_our_messages_are_the_bytes_mcap_ros2_writes() -> None:
         },
         log_time=stamp,
     )
+    vector = {"x": 0.25, "y": -1.5, "z": 2.0}
+    writer.write_message("/vec", vs, {"header": header, "vector": vector}, log_time=stamp)
     writer.finish()
     buffer.seek(0)
     theirs = {ch.topic: m.data for _, ch, m in mcap_reader.make_reader(buffer).iter_messages()}
     assert JointStateEncoder(NAMES).encode(stamp, positions) == theirs["/js"]
     assert PoseStampedEncoder().encode(stamp, T) == theirs["/pose"]
+    assert Vector3StampedEncoder().encode(stamp, [0.25, -1.5, 2.0]) == theirs["/vec"]
 
 
 def test_a_bag_we_write_reads_back_through_rosbags(tmp_path: Path) -> None:
@@ -218,6 +226,8 @@ def test_map_of_a_teleop_bag_gives_the_joints_of_its_csv_twin(
     stats = json.loads((tmp_path / "x.mcap.stats.json").read_text())
     topics = {t.name: t for t in bag_topics(bag)}
     assert topics[INPUT_TOPIC].messages == len(read_recording(csv))
+    assert topics[SUBSPACE_TOPIC].messages == topics[INPUT_TOPIC].messages
+    assert topics[SUBSPACE_TOPIC].type == VECTOR3_STAMPED
     assert topics[JOINT_STATES_TOPIC].messages == stats["steps"]
     # the loop statistics travel inside the bag too
     with bag.open("rb") as handle:
@@ -238,7 +248,13 @@ def test_map_of_a_teleop_bag_gives_the_joints_of_its_csv_twin(
 
     # the commands topic reads through rosbags, within the slave's limits
     sdh8 = retarget.load_hand("sdh8")
-    commands = rosbags_messages(bag)[JOINT_STATES_TOPIC]
+    read = rosbags_messages(bag)
+    commands = read[JOINT_STATES_TOPIC]
+    # and t is the master's subspace coordinates of each operator frame
+    human = retarget.mapping("human", "sdh8")
+    masters = read_recording(csv).for_hand(human.master)
+    t = np.array([[m.vector.x, m.vector.y, m.vector.z] for _, m in read[SUBSPACE_TOPIC]])
+    np.testing.assert_allclose(t, [human.to_subspace(q) for q in masters], atol=1e-12)
     assert len(commands) == stats["steps"]
     q = np.array([m.position for _, m in commands])
     assert np.all(q >= sdh8.lower) and np.all(q <= sdh8.upper)

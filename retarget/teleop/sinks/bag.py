@@ -1,7 +1,9 @@
 """The ROS 2 bag sink: the live loop recorded as an MCAP file (:class:`retarget.io.bags.BagRecorder`).
 
 Topics (:mod:`retarget.io.bags`): the operator's frames as ``sensor_msgs/msg/JointState`` on
-``/retarget/input/joint_states`` (each new good frame once), the commands on
+``/retarget/input/joint_states`` (each new good frame once) with its subspace coordinates t
+as ``geometry_msgs/msg/Vector3Stamped`` on ``/retarget/subspace`` (x spread, y size, z curl),
+the commands on
 ``/retarget/joint_states`` (every tick; with an arm, the arm's joints first) and the accepted
 wrist poses as ``geometry_msgs/msg/PoseStamped`` on ``/retarget/wrist_pose`` (each new pose
 once, when there are any). Every message is stamped with the command's wall time
@@ -21,17 +23,19 @@ from retarget.errors import TeleopError
 from retarget.io.bags import (
     INPUT_TOPIC,
     JOINT_STATES_TOPIC,
+    SUBSPACE_TOPIC,
     WRIST_TOPIC,
     BagRecorder,
     joints_topic,
     pose_topic,
+    vector_topic,
 )
 from retarget.teleop.sinks.base import Command, FloatArray, Sink
 
 
 class BagRecordingSink(Sink):
-    """Record the session to ``path`` (.mcap): ``what="all"`` the input, the commands and the
-    wrist poses; ``what="input"`` the input only. ``joint_names`` are the slave's, ``master_names``
+    """Record the session to ``path`` (.mcap): ``what="all"`` the input (and its t), the
+    commands and the wrist poses; ``what="input"`` the input (and its t) only. ``joint_names`` are the slave's, ``master_names``
     the master's, ``arm_names`` the arm's (commands then name the arm's joints first).
     ``chunk_ticks`` / ``chunk_seconds``: how often a chunk is closed and fsynced."""
 
@@ -53,7 +57,7 @@ class BagRecordingSink(Sink):
             raise TeleopError(f"bag recording sink: what must be 'all' or 'input', got {what!r}")
         self.what = what
         self.arm_names = tuple(arm_names) if what == "all" else ()
-        topics = [joints_topic(INPUT_TOPIC, master_names)]
+        topics = [joints_topic(INPUT_TOPIC, master_names), vector_topic(SUBSPACE_TOPIC)]
         if what == "all":
             topics += [joints_topic(JOINT_STATES_TOPIC, (*self.arm_names, *joint_names))]
             topics += [pose_topic(WRIST_TOPIC)]
@@ -63,6 +67,7 @@ class BagRecordingSink(Sink):
                 "master": master,
                 "slave": slave,
                 "input_topic": INPUT_TOPIC,
+                "subspace_topic": SUBSPACE_TOPIC,
                 "command_topic": JOINT_STATES_TOPIC if what == "all" else "",
                 "wrist_topic": WRIST_TOPIC if what == "all" else "",
             }
@@ -79,17 +84,19 @@ class BagRecordingSink(Sink):
         stamp = round(command.stamp * 1e9)
         if command.q_master is not None and command.q_master is not self._last_master:
             self.recorder.append(0, stamp, command.q_master)
+            if command.t_master is not None:
+                self.recorder.append(1, stamp, command.t_master)
             self._last_master = command.q_master
         if self.what != "all":
             return
         if self.arm_names:
             if command.q_arm is None:
                 raise TeleopError("bag recording sink: arm joints requested, but no arm command")
-            self.recorder.append(1, stamp, np.concatenate([command.q_arm, command.q]))
+            self.recorder.append(2, stamp, np.concatenate([command.q_arm, command.q]))
         else:
-            self.recorder.append(1, stamp, command.q)
+            self.recorder.append(2, stamp, command.q)
         if command.wrist is not None and command.wrist is not self._last_wrist:
-            self.recorder.append(2, stamp, command.wrist)
+            self.recorder.append(3, stamp, command.wrist)
             self._last_wrist = command.wrist
 
     def close(self, stats: dict[str, Any] | None = None) -> None:
