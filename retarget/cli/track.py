@@ -298,7 +298,9 @@ def setup(folder: str, base: str | None = None, verbose: bool = False) -> Path:
     pip = [str(env_python), "-m", "pip", "install", *quiet, "--disable-pip-version-check"]
     _step([*pip, *REQUIREMENTS], "installing numpy<2, OpenCV (headless), protobuf, pyzmq, ...")
     _step([*pip, "--no-deps", MEDIAPIPE], f"installing {MEDIAPIPE} (the bundled hand model)")
-    _step([str(env_python), "-I", str(SCRIPT), "--check"], "checking that the tracker runs")
+    print("retarget track --setup: checking that the tracker runs", flush=True)
+    if run_tracker(str(env_python), ["--check"], verbose) != 0:
+        raise OutputError(f"the tracker does not run in {root}: see the lines above")
     use = f"; use it with --python {env_python} or export {ENV_VARIABLE}={env_python}"
     if root == DEFAULT_ENV.expanduser().absolute():
         use = " (found there by default)"
