@@ -36,7 +36,12 @@ COMMANDS: tuple[tuple[str, str, str], ...] = (
     ("follow", "retarget.cli.follow", "an arm carrying a hand follows wrist poses"),
     ("teleop", "retarget.cli.teleop", "run the live teleoperation loop"),
     ("track", "retarget.cli.track", "track a hand in a video or camera (MediaPipe keypoints)"),
-    ("recover", "retarget.cli.recover", "finish a recording a crash left unfinished (FILE.npz)"),
+    (
+        "recover",
+        "retarget.cli.recover",
+        "finish a recording a crash left unfinished (FILE.npz, FILE.mcap)",
+    ),
+    ("export", "retarget.cli.export", "recorded sessions to a LeRobot dataset"),
     ("view", "retarget.cli.view", "view a master-slave pair live in the browser (meshcat)"),
     ("render", "retarget.cli.view", "write a master-slave pair view as one HTML file"),
     ("bench", "retarget.cli.bench", "speed and quality benchmarks, side by side with peers"),

@@ -814,20 +814,12 @@ def read_bag(
         return channel.topic == topic if topic is not None else _is_joint_state(schema)
 
     scan = _scan(_read_raw(path, label), label, keep)
-    topics = scan.topics()
-    joint_topics = [t for t in topics if t.type in _JOINT_STATE_NAMES]
-    listing = choice_list([t.describe() for t in topics], 20) or "none"
-    unfinished = ""  # what a missing topic or message may be due to
-    if not scan.finished:
-        unfinished = " (the file was not finished: " + (
-            f"its last {scan.cut_bytes:,} bytes are a cut-off record)"
-            if scan.cut_bytes
-            else "it has no footer)"
-        )
-    listing += unfinished
+    joint_topics = [t for t in scan.topics() if t.type in _JOINT_STATE_NAMES]
     if topic is None:
         if not joint_topics:
-            raise RecordingError(f"{label}: no {JOINT_STATE} topic; the file's topics: {listing}")
+            raise RecordingError(
+                f"{label}: no {JOINT_STATE} topic; the file's topics: {_listing(scan)}"
+            )
         if prefer is not None and prefer in {t.name for t in joint_topics}:
             topic = prefer
         elif len({t.name for t in joint_topics}) > 1:
@@ -837,17 +829,45 @@ def read_bag(
             )
         else:
             topic = joint_topics[0].name
+    recording, count = _joint_topic(scan, label, topic)
+    note = "" if scan.finished else _unfinished_note(label, scan, count)
+    return replace(recording, source=str(path), note=note)
+
+
+def _unfinished(scan: _Scan) -> str:
+    """What a missing topic or message may be due to (empty for a finished file)."""
+    if scan.finished:
+        return ""
+    if scan.cut_bytes:
+        return (
+            f" (the file was not finished: its last {scan.cut_bytes:,} bytes are a cut-off record)"
+        )
+    return " (the file was not finished: it has no footer)"
+
+
+def _listing(scan: _Scan) -> str:
+    return (choice_list([t.describe() for t in scan.topics()], 20) or "none") + _unfinished(scan)
+
+
+def _topic_messages(
+    scan: _Scan, label: str, topic: str, types: tuple[str, ...]
+) -> tuple[list[tuple[int, int, bytes]], dict[int, Any]]:
+    """The messages (log time, channel, data) of ``topic``, in log-time order, and its
+    channels' schemas; a missing topic, another type or encoding is one error."""
     found = [(cid, c) for cid, c in sorted(scan.channels.items()) if c.topic == topic]
     if not found:
-        raise RecordingError(f"{label}: no topic {quote(topic, 80)}; the file's topics: {listing}")
-    for _, channel in found:
+        raise RecordingError(
+            f"{label}: no topic {quote(topic, 80)}; the file's topics: {_listing(scan)}"
+        )
+    schemas = {}
+    for cid, channel in found:
         schema = scan.schemas.get(channel.schema_id)
-        if schema is None or not _is_joint_state(schema):
+        if schema is None or schema.name not in types:
             kind = schema.name if schema is not None else "a topic without a schema"
+            of_type = [t.describe() for t in scan.topics() if t.type in types]
             raise RecordingError(
-                f"{label}: topic {shorten(topic, 80)} is {shorten(kind, 80)}, not {JOINT_STATE}; "
-                f"{JOINT_STATE} topics: "
-                f"{choice_list([t.describe() for t in joint_topics], 20) or 'none'}"
+                f"{label}: topic {shorten(topic, 80)} is {shorten(kind, 80)}, not {types[0]}; "
+                f"{types[0]} topics: {choice_list(of_type, 20) or 'none'}"
             )
         if channel.message_encoding != "cdr" or schema.encoding != "ros2msg":
             raise RecordingError(
@@ -856,18 +876,133 @@ def read_bag(
                 "schema; read: ROS 2 messages (cdr) with a ros2msg schema, as ros2 bag record "
                 "writes them"
             )
+        schemas[cid] = schema
     messages = sorted(
         ((t, cid, data) for cid, _ in found for t, data in scan.kept.get(cid, [])),
         key=lambda m: m[0],
     )
-    where_topic = f"{label}: topic {shorten(topic, 80)}"
     if not messages:
-        raise RecordingError(f"{where_topic}: no messages{unfinished}")
-    recording = _decode_joint_states(
-        messages, {cid: scan.schemas[c.schema_id] for cid, c in found}, where_topic
+        raise RecordingError(f"{label}: topic {shorten(topic, 80)}: no messages{_unfinished(scan)}")
+    return messages, schemas
+
+
+def _joint_topic(scan: _Scan, label: str, topic: str) -> tuple[Recording, int]:
+    """The JointState topic ``topic`` of a scan as a Recording, and its message count."""
+    messages, schemas = _topic_messages(scan, label, topic, _JOINT_STATE_NAMES)
+    where = f"{label}: topic {shorten(topic, 80)}"
+    return _decode_joint_states(messages, schemas, where), len(messages)
+
+
+def _decoders(schemas: dict[int, Any], where: str, kind: str) -> dict[int, Callable[[bytes], Any]]:
+    """mcap-ros2-support's decoder of each channel's schema."""
+    # deferred: mcap-ros2-support is the optional extra 'ros' (require_ros checked it)
+    from mcap_ros2.decoder import DecoderFactory
+
+    factory = DecoderFactory()
+    decoders: dict[int, Callable[[bytes], Any]] = {}
+    for cid, schema in schemas.items():
+        try:
+            decoder = factory.decoder_for("cdr", schema)
+        except Exception as exc:  # the schema text does not parse
+            raise RecordingError(
+                f"{where}: its {kind} definition does not parse ({shorten(exc, 120)})"
+            ) from None
+        assert decoder is not None  # cdr with a ros2msg schema, checked by the caller
+        decoders[cid] = decoder
+    return decoders
+
+
+def _vectors(scan: _Scan, label: str, topic: str, kind: str) -> tuple[FloatArray, FloatArray]:
+    """Times [s] (K,) and values of a Vector3Stamped (K, 3: x, y, z) or PoseStamped (K, 7:
+    position, quaternion x, y, z, w) topic, decoded by mcap-ros2-support."""
+    datatype = VECTOR3_STAMPED if kind == "vector" else POSE_STAMPED
+    messages, schemas = _topic_messages(scan, label, topic, (datatype,))
+    where = f"{label}: topic {shorten(topic, 80)}"
+    decoders = _decoders(schemas, where, datatype)
+    times = np.empty(len(messages))
+    values = np.empty((len(messages), 3 if kind == "vector" else 7))
+    for k, (log_time, cid, data) in enumerate(messages):
+        at = f"{where}, message {k}"
+        try:
+            msg = decoders[cid](data)
+            stamp = msg.header.stamp
+            if kind == "vector":
+                v = msg.vector
+                row = [v.x, v.y, v.z]
+            else:
+                p, o = msg.pose.position, msg.pose.orientation
+                row = [p.x, p.y, p.z, o.x, o.y, o.z, o.w]
+            values[k] = np.asarray(row, dtype=float)
+            ns = int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+        except Exception as exc:  # malformed CDR, a foreign definition
+            reason = shorten(f"{type(exc).__name__}: {exc}", 120)
+            raise RecordingError(f"{at}: not a readable {datatype} ({reason})") from None
+        times[k] = (ns if ns > 0 else log_time) / 1e9
+    if not np.isfinite(values).all():
+        k = int(np.argwhere(~np.isfinite(values))[0][0])
+        raise RecordingError(f"{where}, message {k}: a value is not finite")
+    order = np.argsort(times, kind="stable")
+    return times[order], values[order]
+
+
+@dataclass(frozen=True)
+class BagSession:
+    """A ``teleop --record`` bag read back: ``commands`` (the slave's joints, arm first with an
+    arm), ``master`` (the operator's frames), ``subspace`` (times [s], t (K, 3)) and ``wrist``
+    (times [s], (K, 7): position [m], quaternion x, y, z, w), each None when the bag lacks
+    it; ``metadata`` (name -> {key: text}: ``retarget.session``, ``retarget.stats``) and a
+    ``notice`` for an unfinished file."""
+
+    path: Path
+    commands: Recording
+    master: Recording | None
+    subspace: tuple[FloatArray, FloatArray] | None
+    wrist: tuple[FloatArray, FloatArray] | None
+    metadata: dict[str, dict[str, str]]
+    notice: str = ""
+
+    @property
+    def stats(self) -> dict[str, Any] | None:
+        """The loop statistics the recorder saved in the bag (None when it was killed)."""
+        text = self.metadata.get("retarget.stats", {}).get("json")
+        if text is None:
+            return None
+        try:
+            data = json.loads(text)
+        except ValueError:
+            return None
+        return data if isinstance(data, dict) else None
+
+
+def read_session(path: str | Path) -> BagSession:
+    """Read a bag that ``retarget teleop --record FILE.mcap`` wrote (its topics in the module
+    docstring); the commands topic is required, the others are read when present."""
+    path = Path(path)
+    label = label_of(path)
+    require_ros(label, "reading")
+    ours = {JOINT_STATES_TOPIC, INPUT_TOPIC, SUBSPACE_TOPIC, WRIST_TOPIC}
+    scan = _scan(_read_raw(path, label), label, lambda channel, schema: channel.topic in ours)
+    present = {t.name for t in scan.topics() if t.messages}
+    if JOINT_STATES_TOPIC not in present:
+        raise RecordingError(
+            f"{label}: no commands ({JOINT_STATES_TOPIC}); a session bag is what retarget "
+            f"teleop --record FILE.mcap writes; the file's topics: {_listing(scan)}"
+        )
+    commands, count = _joint_topic(scan, label, JOINT_STATES_TOPIC)
+    master = _joint_topic(scan, label, INPUT_TOPIC)[0] if INPUT_TOPIC in present else None
+    subspace = (
+        _vectors(scan, label, SUBSPACE_TOPIC, "vector") if SUBSPACE_TOPIC in present else None
     )
-    note = "" if scan.finished else _unfinished_note(label, scan, len(messages))
-    return replace(recording, source=str(path), note=note)
+    wrist = _vectors(scan, label, WRIST_TOPIC, "pose") if WRIST_TOPIC in present else None
+    return BagSession(
+        path=path,
+        commands=replace(commands, source=str(path)),
+        master=replace(master, source=str(path)) if master is not None else None,
+        subspace=subspace,
+        wrist=wrist,
+        metadata=dict(scan.metadata),
+        notice="" if scan.finished else _unfinished_note(label, scan, count),
+    )
 
 
 class _Layout:
@@ -926,20 +1061,7 @@ def _decode_joint_states(
     messages: list[tuple[int, int, bytes]], schemas: dict[int, Any], where: str
 ) -> Recording:
     """JointState messages (log time, channel, CDR data) -> a Recording by joint name."""
-    # deferred: mcap-ros2-support is the optional extra 'ros' (require_ros checked it)
-    from mcap_ros2.decoder import DecoderFactory
-
-    factory = DecoderFactory()
-    decoders: dict[int, Callable[[bytes], Any]] = {}
-    for cid, schema in schemas.items():
-        try:
-            decoder = factory.decoder_for("cdr", schema)
-        except Exception as exc:  # the schema text does not parse
-            raise RecordingError(
-                f"{where}: its {JOINT_STATE} definition does not parse ({shorten(exc, 120)})"
-            ) from None
-        assert decoder is not None  # cdr with a ros2msg schema, checked by the caller
-        decoders[cid] = decoder
+    decoders = _decoders(schemas, where, JOINT_STATE)
     layouts: dict[int, _Layout] = {}
     names: tuple[str, ...] = ()
     rows = np.empty((len(messages), 0))
