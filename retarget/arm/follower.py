@@ -11,7 +11,14 @@ and the MuJoCo twin for mink are both built from that text, so both see the same
 problem (mink, solver ``daqp``): a FrameTask on the hand's palm frame (position and
 orientation), a low-cost PostureTask toward the arm's home pose, configuration limits and
 velocity limits, the hand's own joints held fixed (a DOF-freezing equality constraint; they are
-set from a glove mapping, not by the IK).
+set from a glove mapping, not by the IK). With ``obstacles`` (planes and boxes,
+:mod:`retarget.arm.obstacles`) and, by default with them, ``self_collision``, a collision
+limit keeps the arm's and the hand's links off the obstacles and the arm's links off each
+other and off the hand (:class:`~retarget.mappings.ik_tasks.SelfCollisionLimit` on the
+pairs of :func:`~retarget.arm.obstacles.arm_contacts`): pairs within ``detection`` [m]
+may approach by half their remaining gap beyond ``clearance`` [m] per step; a target that
+would bring them closer gives the closest pose that keeps them apart, and each step
+reports it (:attr:`FollowResult.blocked`, :attr:`FollowResult.clearance_m`).
 
 Frames: every pose is a 4x4 homogeneous transform in metres. ``T_base_palm`` is the palm frame
 in the arm's base (URDF root, ``world`` for the UR5) frame; ``T_tracker`` the tracked wrist in
@@ -31,6 +38,7 @@ from __future__ import annotations
 
 import math
 import xml.etree.ElementTree as ET
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
@@ -42,8 +50,10 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
+from retarget.arm.obstacles import Obstacle, arm_contacts
 from retarget.errors import ArmError, InputError, choice_list
 from retarget.io.files import read_json
+from retarget.mappings.ik_tasks import Coupling, SelfCollisionLimit
 from retarget.model.descriptor import Mount
 from retarget.model.kinematics import Kinematics
 from retarget.model.registry import load_hand
@@ -67,6 +77,11 @@ DEFAULT_MOUNT = Mount(xyz=(0.0, 0.0, 0.005), rpy=(0.0, 0.0, 0.0))
 #: Joint speed [rad/s] for arm joints whose URDF gives none (UR5 joints: about pi rad/s).
 DEFAULT_JOINT_SPEED = math.pi
 SOLVER = "daqp"
+#: pairs within this distance [m] are watched by the collision limit (one step of the UR5 at
+#: its speed limits moves the hand about 25 mm at 100 Hz)
+DETECTION_M = 0.05
+#: the collision limit keeps watched surfaces this far apart [m]
+CLEARANCE_M = 0.01
 
 
 def _load(hand: str | Hand, registry: RegistryArg) -> Hand:
@@ -338,7 +353,11 @@ class FollowResult:
     ``position_error_m``, ``angle_error_rad``: distance and rotation angle between the palm
     frame and its target after the step. ``limit_hits``: arm joints at a position limit (within
     1e-4 rad) or moving at their velocity limit in this step. ``solved``: False when the QP
-    solver found no solution (the arm then holds its configuration).
+    solver found no solution (the arm then holds its configuration). With collision
+    avoidance: ``blocked`` True when an obstacle or the arm's own links held the step back
+    (the pose is the closest safe one, not the target's); ``clearance_m`` the smallest
+    distance [m] between watched surfaces after the step (inf: none within the detection
+    distance; None: no collision avoidance).
     """
 
     q_arm: FloatArray
@@ -346,6 +365,8 @@ class FollowResult:
     angle_error_rad: float
     limit_hits: int
     solved: bool = True
+    blocked: bool = False
+    clearance_m: float | None = None
 
 
 class ArmFollower:
@@ -355,6 +376,10 @@ class ArmFollower:
     flange). ``dt``: control period [s] (one IK step per :meth:`step`; velocity limits allow
     ``v_max * dt`` per step). ``scale``: factor on tracker translations. ``calibration``: an
     explicit :class:`FrameCalibration`; None captures the offset at the first step.
+    ``obstacles``: planes and boxes to keep the arm and the hand off
+    (:class:`~retarget.arm.obstacles.Obstacle`); ``self_collision``: keep the arm's links off
+    each other and off the hand (None: with obstacles); ``clearance``, ``detection`` [m]:
+    the collision limit's (see the module docstring).
     ``position_cost`` [1/m], ``orientation_cost`` [1/rad], ``posture_cost`` [1/rad]: task
     weights; ``lm_damping``: the FrameTask's Levenberg-Marquardt damping (keeps the motion
     toward unreachable targets tame). ``velocity_limits``: arm joint speeds [rad/s] (default:
@@ -384,6 +409,10 @@ class ArmFollower:
         velocity_limits: ArrayLike | None = None,
         iterations: int = 1,
         registry: RegistryArg = None,
+        obstacles: Sequence[Obstacle] = (),
+        self_collision: bool | None = None,
+        clearance: float = CLEARANCE_M,
+        detection: float = DETECTION_M,
     ) -> None:
         if not (dt > 0 and math.isfinite(dt)):
             raise InputError(f"arm following: dt must be a positive number of seconds, got {dt!r}")
@@ -460,6 +489,28 @@ class ArmFollower:
         ]
         frozen = sorted(set(range(mj.nv)) - set(self._arm_dof.tolist()))
         self.constraints = [mink.DofFreezingTask(mj, frozen)] if frozen else []
+        self.obstacles: tuple[Obstacle, ...] = tuple(obstacles)
+        avoid_self = bool(self.obstacles) if self_collision is None else bool(self_collision)
+        #: whether the arm's links are kept off each other and off the hand
+        self.self_collision = avoid_self
+        if not (0 <= clearance < detection and math.isfinite(detection)):
+            raise InputError(
+                f"arm following: need 0 <= clearance < detection [m], got {clearance!r}, "
+                f"{detection!r}"
+            )
+        #: the collision limit (None without obstacles and self-collision avoidance)
+        self.collision: SelfCollisionLimit | None = None
+        if self.obstacles or avoid_self:
+            home = np.array(mj.qpos0, dtype=float)
+            home[self._arm_qpos] = self.arm.origin
+            home[self._hand_qpos] = np.clip(
+                self.model.hand_full(None), self._hand_low, self._hand_high
+            )
+            contacts = arm_contacts(self.model, self.obstacles, detection, avoid_self, home)
+            self.collision = SelfCollisionLimit(
+                contacts, Coupling(mj), gain=0.5, clearance=clearance, reuse=0.0
+            )
+            self.limits.append(self.collision)
         # preallocated per-step buffers
         self._qpos = np.zeros(mj.nq)
         self._target = np.eye(4)
@@ -605,6 +656,9 @@ class ArmFollower:
                 solved = False
                 break
             config.integrate_inplace(velocity, step_dt)
+        blocked, clearance = False, None
+        if self.collision is not None:
+            blocked, clearance = self._collision_report(config.data.qpos)
         q = config.data.qpos[self._arm_qpos]
         clipped = np.clip(q, self.lower, self.upper)
         if not np.array_equal(clipped, q):
@@ -627,4 +681,20 @@ class ArmFollower:
             angle_error_rad=angle_error,
             limit_hits=int(np.count_nonzero(hits)),
             solved=solved,
+            blocked=blocked,
+            clearance_m=clearance,
         )
+
+    def _collision_report(self, qpos: FloatArray) -> tuple[bool, float]:
+        """(a watched pair held the last step back, the smallest watched distance after the
+        step [m], inf when none is within the detection distance), from the limit's rows of
+        the last step carried forward by the step."""
+        limit = self.collision
+        assert limit is not None
+        if not limit.distances.size:
+            return False, math.inf
+        A, lower = limit.last
+        step = qpos - limit.last_qpos
+        slack = A @ step - lower
+        after = limit.distances + A @ step
+        return bool(np.any(slack < 1e-7)), float(after.min())

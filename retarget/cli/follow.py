@@ -12,6 +12,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from retarget.arm.follower import ArmFollower, load_frame_calibration
+from retarget.arm.obstacles import obstacles_from
 from retarget.cli.common import add_command
 from retarget.errors import InputError, RecordingError
 from retarget.io.files import atomic_path, check_writable, refuse_overwriting
@@ -81,7 +82,34 @@ def register(subparsers: Any) -> None:
         help="write an output that is a symbolic link (to its target) or a device / FIFO (into "
         "it); refused otherwise",
     )
+    add_obstacle_options(p)
     p.set_defaults(run=run)
+
+
+def add_obstacle_options(p: argparse.ArgumentParser) -> None:
+    """``--obstacle`` (repeatable), ``--scene FILE.toml`` and ``--self-collision``."""
+    p.add_argument(
+        "--obstacle",
+        action="append",
+        default=[],
+        metavar="SPEC",
+        help="an obstacle the arm and the hand keep off, in the arm's base frame [m]: "
+        "plane:z=0 (z >= 0 is free; also x, y), plane:-x=0.8 (x <= 0.8 is free), "
+        "box:CX,CY,CZ,SX,SY,SZ (centre, full edge lengths); repeatable",
+    )
+    p.add_argument(
+        "--scene",
+        metavar="FILE.toml",
+        help="obstacles from a TOML scene file: [[plane]] normal, point; [[box]] center, size, "
+        "rpy (metres, radians)",
+    )
+    p.add_argument(
+        "--self-collision",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="keep the arm's links off each other and off the mounted hand (default: with "
+        "obstacles)",
+    )
 
 
 def _hand_frames(args: argparse.Namespace, hand_name: str, pose_time: FloatArray) -> FloatArray:
@@ -135,8 +163,16 @@ def run(args: argparse.Namespace) -> int:
     if not (dt > 0 and np.isfinite(dt)):
         raise InputError(f"--dt must be a positive number of seconds, got {dt}")
     calibration = load_frame_calibration(args.calibration) if args.calibration else None
+    obstacles = obstacles_from(args.obstacle, args.scene)
     follower = ArmFollower(
-        args.arm, hand, dt, scale=args.scale, calibration=calibration, registry=args.registry
+        args.arm,
+        hand,
+        dt,
+        scale=args.scale,
+        calibration=calibration,
+        registry=args.registry,
+        obstacles=obstacles,
+        self_collision=args.self_collision,
     )
     q_hand = _hand_frames(args, hand, poses.time) if hand is not None and args.glove else None
 
@@ -147,6 +183,8 @@ def run(args: argparse.Namespace) -> int:
     angle_error = np.empty(n)
     hits = np.empty(n, dtype=int)
     solved = np.ones(n, dtype=bool)
+    blocked = np.zeros(n, dtype=bool)
+    clearance = np.full(n, np.inf)
     elapsed = np.empty(n)
     for k in range(n):
         start = time.perf_counter()
@@ -157,6 +195,9 @@ def run(args: argparse.Namespace) -> int:
         angle_error[k] = result.angle_error_rad
         hits[k] = result.limit_hits
         solved[k] = result.solved
+        blocked[k] = result.blocked
+        if result.clearance_m is not None:
+            clearance[k] = result.clearance_m
 
     names = list(follower.model.arm_joint_names)
     values = q_arm
@@ -173,17 +214,21 @@ def run(args: argparse.Namespace) -> int:
             tmp.open("w", newline="", encoding="utf-8") as handle,
         ):
             writer = csv.writer(handle, lineterminator="\n")
-            writer.writerow(["time", "position_error_m", "angle_error_rad", "limit_hits", "solved"])
+            avoiding = follower.collision is not None
+            header = ["time", "position_error_m", "angle_error_rad", "limit_hits", "solved"]
+            writer.writerow(header + (["blocked", "clearance_m"] if avoiding else []))
             for k in range(n):
-                writer.writerow(
-                    [
-                        repr(float(poses.time[k])),
-                        repr(float(position_error[k])),
-                        repr(float(angle_error[k])),
-                        int(hits[k]),
-                        int(solved[k]),
-                    ]
-                )
+                row: list[object] = [
+                    repr(float(poses.time[k])),
+                    repr(float(position_error[k])),
+                    repr(float(angle_error[k])),
+                    int(hits[k]),
+                    int(solved[k]),
+                ]
+                if avoiding:  # clearance empty where no watched pair is near
+                    near = np.isfinite(clearance[k])
+                    row += [int(blocked[k]), repr(float(clearance[k])) if near else ""]
+                writer.writerow(row)
 
     worst = int(np.argmax(position_error))
     print(
@@ -212,5 +257,15 @@ def run(args: argparse.Namespace) -> int:
         print("limit hits: none")
     if not solved.all():
         print(f"no IK solution in {int(np.count_nonzero(~solved))} frames (the arm held still)")
+    if follower.collision is not None:
+        watched = ", ".join(o.describe() for o in obstacles) or "none"
+        own = " and the arm's own links" if follower.self_collision else ""
+        low = float(clearance.min())
+        closest = f"{low * 1e3:.1f} mm" if np.isfinite(low) else "no watched pair near"
+        print(
+            f"collision avoidance (obstacles: {watched}{own}): "
+            f"{int(np.count_nonzero(blocked))} of {n} steps held back at the closest safe pose; "
+            f"smallest clearance {closest}"
+        )
     print(f"wrote {output}" + (f" and {errors_path}" if errors_path else ""))
     return 0

@@ -14,6 +14,7 @@ import sys
 from typing import Any
 
 from retarget.cli.common import add_command
+from retarget.cli.follow import add_obstacle_options
 from retarget.errors import TeleopError, ViewerError
 from retarget.mappings import METHODS
 from retarget.teleop.devices.messages import MAX_BYTES
@@ -90,6 +91,7 @@ def register(subparsers: Any) -> None:
     p.add_argument("--view-rate", type=float, default=30.0, help="viewer updates per second")
     p.add_argument("--arm", help="an arm carrying the slave (ur5) that follows --pose-source")
     p.add_argument("--pose-source", help="wrist poses for --arm (see above)")
+    add_obstacle_options(p)
     p.add_argument("--filter", default="none", choices=FILTERS, help="smoothing (default none)")
     p.add_argument("--filter-on", default="subspace", choices=FILTER_TARGETS)
     p.add_argument("--cutoff", type=float, default=5.0, help="low-pass cutoff [Hz]")
@@ -156,6 +158,9 @@ def session_options(args: argparse.Namespace) -> SessionOptions:
         max_bytes=args.max_bytes,
         arm=args.arm,
         pose_source=args.pose_source,
+        obstacles=tuple(args.obstacle),
+        scene=args.scene,
+        self_collision=args.self_collision,
         rate=args.rate,
         duration=args.duration,
         filter=args.filter,

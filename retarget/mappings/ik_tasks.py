@@ -56,7 +56,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from retarget.errors import MappingError
-from retarget.model.contact import HandContacts
+from retarget.model.contact import ContactQuery
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int_]
@@ -499,11 +499,14 @@ class JointBoxLimit(mink.Limit):
 class SelfCollisionLimit(mink.Limit):
     """Self-collision avoidance as ``G dq <= h`` (mink's ``CollisionAvoidanceLimit`` form).
 
-    For every measured link pair of the hand (``contacts``: a
-    :class:`~retarget.model.contact.HandContacts` whose margin is the detection distance
+    For every measured link pair (``contacts``: a
+    :class:`~retarget.model.contact.ContactQuery`, e.g. a hand's
+    :class:`~retarget.model.contact.HandContacts`, whose margin is the detection distance
     [m]) closer than the detection distance, one row: with its signed surface distance
     ``d`` and distance Jacobian ``n . (J(p2) - J(p1))`` (folded by the coupling),
-    ``-(dd/dq) dq <= gain * max(d - clearance, 0) / dt``: a pair approaches by at most
+    ``-(dd/dq) dq <= gain * max(d - clearance, 0)`` per step ``dq`` (mink's
+    ``CollisionAvoidanceLimit`` divides this bound by ``dt``, which makes it a hundred times
+    looser at ``dt = 0.01`` s; here it does not depend on ``dt``): a pair approaches by at most
     ``gain`` of its remaining gap beyond ``clearance`` [m] per step, and one already closer
     does not come closer (the zero step always satisfies the limit, so the QP keeps a
     solution; frames warm-start from a clear pose). Pairs farther apart give no row (:meth:`compute_qp_inequalities` is then
@@ -521,7 +524,7 @@ class SelfCollisionLimit(mink.Limit):
 
     def __init__(
         self,
-        contacts: HandContacts,
+        contacts: ContactQuery,
         coupling: Coupling,
         gain: float = 0.5,
         clearance: float = 1e-3,
@@ -544,6 +547,9 @@ class SelfCollisionLimit(mink.Limit):
         #: collision detections run (each call without a reuse)
         self.detections = 0
         self._at: FloatArray | None = None  # qpos of the last detection
+        #: (A, lower) of the last call and the qpos it was made at
+        self.last: tuple[FloatArray, FloatArray] = (np.zeros((0, coupling.nv)), np.zeros(0))
+        self.last_qpos: FloatArray = np.zeros(coupling.nv)
         self._dist = np.zeros(0)
         self._A = np.zeros((0, coupling.nv))
 
@@ -578,22 +584,28 @@ class SelfCollisionLimit(mink.Limit):
             self._at, self._dist, self._A = qpos.copy(), dist, A
             self.detections += 1
         self.distances = dist
+        self.last_qpos = qpos.copy()
         if not dist.size:
+            self.last = (A, dist)
             return A, dist
         # a pair closer than the clearance may not come closer (mink's form: the zero step
         # stays feasible, so the QP always has a solution)
         bound = self.gain * (dist - self.clearance)
         np.maximum(bound, 0.0, out=bound)
-        return A, -bound
+        np.negative(bound, out=bound)
+        self.last = (A, bound)
+        return A, bound
 
     def compute_qp_inequalities(
         self, configuration: mink.Configuration, dt: float
     ) -> mink.Constraint:
-        """``G dq <= h`` (``G = -A``, ``h = -lower / dt``); inactive with no pair near."""
+        """``G dq <= h`` (``G = -A``, ``h = -lower``, ``dt`` unused: the bound is per step);
+        inactive with no pair near."""
+        del dt
         A, lower = self.rows(configuration)
         if not lower.size:
             return mink.Constraint()
-        return mink.Constraint(G=-A, h=-lower / dt)
+        return mink.Constraint(G=-A, h=-lower)
 
 
 class DirectQP:

@@ -35,7 +35,7 @@ import copy
 import csv
 import math
 import weakref
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -209,34 +209,60 @@ def _excluding_model(twin: MujocoTwin, geometry: ContactGeometry, margin: float)
     base = twin.model
     welds = np.asarray(base.body_weldid, dtype=int)
     with_geoms = set(np.asarray(base.geom_bodyid, dtype=int).tolist())
-    try:
-        with NativeOutput():
-            spec = mujoco.MjSpec.from_string(
-                mujoco_xml(twin.hand.source.xml, twin.hand.source.package_dirs)
-            )
-            for a, b in geometry.skipped_links:
-                for b1 in (int(x) for x in np.flatnonzero(welds == a)):
-                    for b2 in (int(x) for x in np.flatnonzero(welds == b)):
-                        if b1 in with_geoms and b2 in with_geoms:
-                            spec.add_exclude(
-                                bodyname1=base.body(b1).name, bodyname2=base.body(b2).name
-                            )
-            for geom in spec.geoms:
-                geom.margin = margin
-            model = spec.compile()
-        same = (
-            model.nq == base.nq
-            and model.ngeom == base.ngeom
-            and model.nbody == base.nbody
-            and all(model.geom(g).name == base.geom(g).name for g in range(base.ngeom))
-            and np.array_equal(model.jnt_qposadr, base.jnt_qposadr)
-        )
-    except (ValueError, RuntimeError):  # pragma: no cover - the twin compiled the same text
-        same = False
-    if not same:  # pragma: no cover
+    excludes = [
+        (base.body(b1).name, base.body(b2).name)
+        for a, b in geometry.skipped_links
+        for b1 in (int(x) for x in np.flatnonzero(welds == a))
+        for b2 in (int(x) for x in np.flatnonzero(welds == b))
+        if b1 in with_geoms and b2 in with_geoms
+    ]
+    model = contact_model(
+        mujoco_xml(twin.hand.source.xml, twin.hand.source.package_dirs), excludes, margin
+    )
+    if model is None or not same_layout(model, base):  # pragma: no cover - the same text
         model = copy.copy(base)
         model.geom_margin[:] = margin
     return model
+
+
+def same_layout(model: mujoco.MjModel, base: mujoco.MjModel, extra_geoms: int = 0) -> bool:
+    """True when ``model`` has the bodies, joints and qpos addresses of ``base`` and its
+    geoms in the same order (with ``extra_geoms``, world geoms added: ``base``'s geoms by
+    name, the added ones first)."""
+    if not (
+        model.nq == base.nq
+        and model.nbody == base.nbody
+        and model.ngeom == base.ngeom + extra_geoms
+        and np.array_equal(model.jnt_qposadr, base.jnt_qposadr)
+    ):
+        return False
+    names = [model.geom(g).name for g in range(model.ngeom)]
+    wanted = [base.geom(g).name for g in range(base.ngeom)]
+    return names == wanted if not extra_geoms else names[extra_geoms:] == wanted
+
+
+def contact_model(
+    mujoco_text: str,
+    excludes: Sequence[tuple[str, str]],
+    margin: float,
+    edit: Callable[[mujoco.MjSpec], None] | None = None,
+) -> mujoco.MjModel | None:
+    """Compile a MuJoCo model text (:func:`~retarget.model.twin.mujoco_xml`) for contact
+    queries: body pairs ``excludes`` never collide (MuJoCo skips them), every geom has the
+    collision ``margin`` [m], ``edit`` may add geoms (obstacles) to the spec first. None when
+    MuJoCo refuses it (what it printed is captured)."""
+    try:
+        with NativeOutput():
+            spec = mujoco.MjSpec.from_string(mujoco_text)
+            if edit is not None:
+                edit(spec)
+            for a, b in excludes:
+                spec.add_exclude(bodyname1=a, bodyname2=b)
+            for geom in spec.geoms:
+                geom.margin = margin
+            return spec.compile()
+    except (ValueError, RuntimeError):
+        return None
 
 
 # --------------------------------------------------------------------------- queries
@@ -255,67 +281,43 @@ class Contacts:
         return int(self.dist.size)
 
 
-class HandContacts:
-    """Contact queries on one hand (its own ``MjData``; not shared between threads).
+class ContactQuery:
+    """Contact queries on a MuJoCo model made for them (:func:`contact_model`), with its own
+    ``MjData`` (not shared between threads).
 
     ``margin`` [m]: contacts are reported for surfaces closer than it (0: overlaps and
-    touches only; the avoidance constraints use a detection distance). Configurations are the
-    hand's actuated ``q`` (n,) or a full MuJoCo ``qpos`` (:meth:`update_qpos`).
+    touches only; avoidance constraints use a detection distance; the model's geoms must
+    have it as their margin). ``allowed`` (ngeom, ngeom): geom pairs to report, None for
+    all the model reports (its excludes, contype and affinity, and MuJoCo's own rules: no
+    two bodies welded together, no parent and child unless one is welded to the world).
     """
 
-    def __init__(self, hand: Hand, margin: float = 0.0) -> None:
+    def __init__(
+        self, model: mujoco.MjModel, margin: float, allowed: NDArray[np.bool_] | None = None
+    ) -> None:
         if not (math.isfinite(margin) and margin >= 0):
             raise InputError(f"contact margin must be a finite distance >= 0 [m], got {margin!r}")
-        self.hand = hand
-        self.twin = mujoco_twin(hand)
-        self.geometry = contact_geometry(hand)
         self.margin = float(margin)
-        self.model = _contact_model(hand, self.margin)
-        self.data = mujoco.MjData(self.model)
-        self._allowed = self.geometry.allowed
+        self.model = model
+        self.data = mujoco.MjData(model)
         self._fromto = np.zeros(6)
-        self._jac1 = np.zeros((3, self.model.nv))
-        self._jac2 = np.zeros((3, self.model.nv))
-        self._bodies = np.asarray(self.model.geom_bodyid, dtype=int)
-        self._ngeom = int(self.model.ngeom)
-        self._jacs = np.zeros((16, 2, 3, self.model.nv))
-        self._allowed_flat = self._allowed.reshape(-1)
-        # the compiled contact model excludes the skipped pairs itself (MuJoCo also skips
-        # bodies welded together); the fallback copy of the twin's model needs the filter
+        self._jac1 = np.zeros((3, model.nv))
+        self._jac2 = np.zeros((3, model.nv))
+        self._bodies = np.asarray(model.geom_bodyid, dtype=int)
+        self._ngeom = int(model.ngeom)
+        self._jacs = np.zeros((16, 2, 3, model.nv))
         self._allowed_rows: list[list[bool]] | None = (
-            None
-            if self.model.nexclude or not self.geometry.skipped_links
-            else self._allowed.tolist()
+            None if allowed is None else np.asarray(allowed, dtype=bool).tolist()
         )
         #: contacts at or beyond this signed distance are not reported
         self._limit = self.margin if self.margin > 0 else 1e-12
         self._empty = Contacts(
             np.zeros((0, 2), int), np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3))
         )
-        thumb = self.geometry.thumb
-        self._pinch: list[tuple[str, list[tuple[int, int]]]] = []
-        if thumb is not None:
-            for key in self.geometry.pinch_keys:
-                pairs = [
-                    (int(a), int(b))
-                    for a in self.geometry.tip_geoms[thumb]
-                    for b in self.geometry.tip_geoms[key]
-                ]
-                self._pinch.append((key, pairs))
-
-    @property
-    def has_geometry(self) -> bool:
-        """False for a hand without collision geometry (nothing to measure)."""
-        return self.geometry.has_geometry
 
     # ----------------------------------------------------------------- state
-    def update(self, q: ArrayLike, jacobians: bool = False) -> None:
-        """Forward kinematics at actuated ``q`` (n,) (mimic joints filled in)."""
-        self.twin.qpos(q, out=self.data.qpos)
-        self._kinematics(jacobians)
-
     def update_qpos(self, qpos: ArrayLike, jacobians: bool = False) -> None:
-        """Forward kinematics at a full ``qpos`` (nq,) of the twin."""
+        """Forward kinematics at a full ``qpos`` (nq,) of the model."""
         self.data.qpos[:] = qpos
         self._kinematics(jacobians)
 
@@ -372,13 +374,93 @@ class HandContacts:
         mujoco.mj_collision(model, data)
         if not data.ncon:
             return math.inf
-        contact = data.contact
-        geoms = contact.geom
-        dist = contact.dist
-        keep = self._allowed_flat[geoms[:, 0] * self._ngeom + geoms[:, 1]]
-        keep &= dist < self._limit
-        return float(dist[keep].min()) if keep.any() else math.inf
+        dist = data.contact.dist
+        if self._allowed_rows is None:
+            return float(dist.min()) if float(dist.min()) < self._limit else math.inf
+        found = self.contacts()
+        return float(found.dist.min()) if len(found) else math.inf
 
+    def distance_row(
+        self, geoms: tuple[int, int], p1: FloatArray, p2: FloatArray, normal: FloatArray
+    ) -> FloatArray:
+        """d(signed distance)/d(qpos) (nv,) of a pair of geoms at points ``p1`` (on the first)
+        and ``p2`` (on the second), ``normal`` from the first toward the second."""
+        model, data = self.model, self.data
+        mujoco.mj_jac(model, data, self._jac1, None, p1, int(self._bodies[geoms[0]]))
+        mujoco.mj_jac(model, data, self._jac2, None, p2, int(self._bodies[geoms[1]]))
+        return np.asarray(normal @ (self._jac2 - self._jac1))
+
+    def rows(
+        self, found: Contacts | None = None, closest: bool = True
+    ) -> tuple[FloatArray, FloatArray]:
+        """(signed distances (k,) [m], their Jacobians (k, nv) w.r.t. ``qpos``) of the pairs
+        closer than :attr:`margin`, the closest contact of each geom pair unless ``closest``
+        is False (the configuration updated with ``jacobians=True``).
+
+        A contact's row is ``n . (J(p2) - J(p1))``: the point Jacobians (``mj_jac``) at
+        ``p1 = pos - dist/2 n`` on the first geom and ``p2 = pos + dist/2 n`` on the second."""
+        found = self.contacts(closest) if found is None else found
+        k = len(found)
+        nv = self.model.nv
+        if not k:
+            return np.zeros(0), np.zeros((0, nv))
+        if self._jacs.shape[0] < k:
+            self._jacs = np.zeros((2 * k, 2, 3, nv))
+        model, data, jacs = self.model, self.data, self._jacs
+        n = found.normal
+        half = (0.5 * found.dist)[:, None] * n
+        p1, p2 = found.pos - half, found.pos + half
+        bodies = self._bodies[found.geoms].tolist()
+        for i, (b1, b2) in enumerate(bodies):
+            mujoco.mj_jac(model, data, jacs[i, 0], None, p1[i], b1)
+            mujoco.mj_jac(model, data, jacs[i, 1], None, p2[i], b2)
+        difference = jacs[:k, 1] - jacs[:k, 0]
+        return found.dist.copy(), np.einsum("ik,ikv->iv", n, difference)
+
+
+class HandContacts(ContactQuery):
+    """Contact queries on one hand (its own ``MjData``; not shared between threads).
+
+    ``margin`` [m]: contacts are reported for surfaces closer than it (0: overlaps and
+    touches only; the avoidance constraints use a detection distance). Configurations are the
+    hand's actuated ``q`` (n,) or a full MuJoCo ``qpos`` (:meth:`update_qpos`).
+    """
+
+    def __init__(self, hand: Hand, margin: float = 0.0) -> None:
+        if not (math.isfinite(margin) and margin >= 0):
+            raise InputError(f"contact margin must be a finite distance >= 0 [m], got {margin!r}")
+        self.hand = hand
+        self.twin = mujoco_twin(hand)
+        self.geometry = contact_geometry(hand)
+        model = _contact_model(hand, float(margin))
+        # the compiled contact model excludes the skipped pairs itself; the fallback copy of
+        # the twin's model needs the filter
+        filtered = not model.nexclude and bool(self.geometry.skipped_links)
+        super().__init__(model, float(margin), self.geometry.allowed if filtered else None)
+        self._allowed = self.geometry.allowed
+        thumb = self.geometry.thumb
+        self._pinch: list[tuple[str, list[tuple[int, int]]]] = []
+        if thumb is not None:
+            for key in self.geometry.pinch_keys:
+                pairs = [
+                    (int(a), int(b))
+                    for a in self.geometry.tip_geoms[thumb]
+                    for b in self.geometry.tip_geoms[key]
+                ]
+                self._pinch.append((key, pairs))
+
+    @property
+    def has_geometry(self) -> bool:
+        """False for a hand without collision geometry (nothing to measure)."""
+        return self.geometry.has_geometry
+
+    # ----------------------------------------------------------------- state
+    def update(self, q: ArrayLike, jacobians: bool = False) -> None:
+        """Forward kinematics at actuated ``q`` (n,) (mimic joints filled in)."""
+        self.twin.qpos(q, out=self.data.qpos)
+        self._kinematics(jacobians)
+
+    # ----------------------------------------------------------------- measures
     def penetration(self) -> tuple[float, tuple[int, int] | None]:
         """(deepest overlap [m], 0 when none; its geom pair or None) at the current
         configuration."""
@@ -424,43 +506,6 @@ class HandContacts:
             normal = -normal  # fromto runs against the separating direction when overlapping
         row = self.distance_row(best_pair, fromto[:3], fromto[3:], normal)
         return best, row, fromto
-
-    def distance_row(
-        self, geoms: tuple[int, int], p1: FloatArray, p2: FloatArray, normal: FloatArray
-    ) -> FloatArray:
-        """d(signed distance)/d(qpos) (nv,) of a pair of geoms at points ``p1`` (on the first)
-        and ``p2`` (on the second), ``normal`` from the first toward the second."""
-        model, data = self.model, self.data
-        mujoco.mj_jac(model, data, self._jac1, None, p1, int(self._bodies[geoms[0]]))
-        mujoco.mj_jac(model, data, self._jac2, None, p2, int(self._bodies[geoms[1]]))
-        return np.asarray(normal @ (self._jac2 - self._jac1))
-
-    def rows(
-        self, found: Contacts | None = None, closest: bool = True
-    ) -> tuple[FloatArray, FloatArray]:
-        """(signed distances (k,) [m], their Jacobians (k, nv) w.r.t. ``qpos``) of the pairs
-        closer than :attr:`margin`, the closest contact of each geom pair unless ``closest``
-        is False (the configuration updated with ``jacobians=True``).
-
-        A contact's row is ``n . (J(p2) - J(p1))``: the point Jacobians (``mj_jac``) at
-        ``p1 = pos - dist/2 n`` on the first geom and ``p2 = pos + dist/2 n`` on the second."""
-        found = self.contacts(closest) if found is None else found
-        k = len(found)
-        nv = self.model.nv
-        if not k:
-            return np.zeros(0), np.zeros((0, nv))
-        if self._jacs.shape[0] < k:
-            self._jacs = np.zeros((2 * k, 2, 3, nv))
-        model, data, jacs = self.model, self.data, self._jacs
-        n = found.normal
-        half = (0.5 * found.dist)[:, None] * n
-        p1, p2 = found.pos - half, found.pos + half
-        bodies = self._bodies[found.geoms].tolist()
-        for i, (b1, b2) in enumerate(bodies):
-            mujoco.mj_jac(model, data, jacs[i, 0], None, p1[i], b1)
-            mujoco.mj_jac(model, data, jacs[i, 1], None, p2[i], b2)
-        difference = jacs[:k, 1] - jacs[:k, 0]
-        return found.dist.copy(), np.einsum("ik,ikv->iv", n, difference)
 
     def contact_links(self, depth: float = 0.0) -> set[str]:
         """Names of the links (URDF links; bodies welded to them too) of every measured pair

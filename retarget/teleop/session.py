@@ -30,6 +30,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, TextIO
 
 from retarget.arm.follower import ArmFollower
+from retarget.arm.obstacles import obstacles_from
 from retarget.errors import RecordingError, TeleopError
 from retarget.io.bags import SUFFIX as BAG_SUFFIX
 from retarget.io.bags import is_bag, require_ros
@@ -73,7 +74,10 @@ class SessionOptions:
     largest network message).
 
     Arm: ``arm`` (an arm carrying the slave, e.g. ``ur5``) following ``pose_source`` (a
-    wrist-pose spec; None: the ``wrist`` field of the operator's zmq frames).
+    wrist-pose spec; None: the ``wrist`` field of the operator's zmq frames), keeping off
+    ``obstacles`` (command-line forms, :func:`~retarget.arm.obstacles.parse_obstacle`) and
+    the obstacles of a ``scene`` file, and (``self_collision``, None: with obstacles) its
+    own links off each other and off the slave.
 
     Loop: ``rate`` [Hz] in (0, 20000], ``duration`` [s] (None: until stopped), ``filter``
     (none, lowpass, one-euro) on ``filter_on`` (subspace, joints) with ``cutoff`` [Hz]
@@ -103,6 +107,9 @@ class SessionOptions:
     max_bytes: int = MAX_BYTES
     arm: str | None = None
     pose_source: str | None = None
+    obstacles: tuple[str, ...] = ()
+    scene: str | Path | None = None
+    self_collision: bool | None = None
     rate: float = 100.0
     duration: float | None = None
     filter: str = "none"
@@ -120,6 +127,10 @@ class SessionOptions:
         """The checks of values alone (no hand, device or file needed)."""
         if self.pose_source and not self.arm:
             raise TeleopError("--pose-source needs --arm (the arm that follows the wrist)")
+        if (self.obstacles or self.scene or self.self_collision) and not self.arm:
+            raise TeleopError(
+                "--obstacle, --scene and --self-collision need --arm (the arm that avoids them)"
+            )
         if self.duration is not None and not (math.isfinite(self.duration) and self.duration > 0):
             raise TeleopError(f"--duration {self.duration:g}: give a number of seconds > 0")
         if not (math.isfinite(self.rate) and 0 < self.rate <= MAX_RATE_HZ):
@@ -135,6 +146,7 @@ class SessionOptions:
             replay_file(self.pose_source),
             self.calibration,
             self.glove_calibration,
+            self.scene,
         )
         return tuple(path for path in found if path is not None)
 
@@ -243,7 +255,13 @@ def _arm_follower(options: SessionOptions, m: Mapping) -> ArmFollower | None:
     arm_hand = load_hand(options.arm, _registry(options))
     if arm_hand.kind != "arm":
         raise TeleopError(f"--arm {options.arm}: {options.arm!r} is a {arm_hand.kind}, not an arm")
-    return ArmFollower(arm_hand, m.slave, dt=1.0 / options.rate)
+    return ArmFollower(
+        arm_hand,
+        m.slave,
+        dt=1.0 / options.rate,
+        obstacles=obstacles_from(options.obstacles, options.scene),
+        self_collision=options.self_collision,
+    )
 
 
 def _registry(options: SessionOptions) -> list[str | Path] | None:
