@@ -213,12 +213,15 @@ def _forward(stream: IO[bytes], out: IO[bytes], verbose: bool) -> None:
 
 def run_tracker(python: str, arguments: list[str], verbose: bool = False) -> int:
     """Run the tracker program under ``python`` with ``arguments``; its stdout is ours, its
-    stderr is forwarded (:func:`_forward`). SIGTERM is passed on to it (Ctrl-C reaches it
+    stderr is forwarded (:func:`_forward`; OpenCV's log is off unless ``verbose``). SIGTERM is passed on to it (Ctrl-C reaches it
     from the terminal), and it is waited for, so that it writes its output. Returns its exit
     code (1 if it died of a signal, which is reported)."""
     command = [python, "-I", str(SCRIPT), *arguments]
+    env = dict(os.environ)
+    if not verbose:  # the tracker reports what went wrong; OpenCV's own lines repeat it
+        env.setdefault("OPENCV_LOG_LEVEL", "OFF")
     try:
-        child = subprocess.Popen(command, stderr=subprocess.PIPE)
+        child = subprocess.Popen(command, stderr=subprocess.PIPE, env=env)
     except OSError as exc:
         raise InputError(f"cannot run the tracker with {python}: {exc.strerror or exc}") from None
     assert child.stderr is not None

@@ -13,6 +13,8 @@ from collections.abc import Iterator
 import numpy as np
 import pytest
 import zmq
+from hypothesis import given
+from hypothesis import strategies as st
 
 import retarget
 from retarget.errors import MessageError, TeleopError
@@ -125,6 +127,48 @@ def test_a_nan_keypoint_is_a_bad_number() -> None:
     with pytest.raises(MessageError) as info:
         decode_message(text.encode())
     assert info.value.reason == "bad_number"
+
+
+_JSON = st.recursive(
+    st.none()
+    | st.booleans()
+    | st.floats(allow_nan=True, allow_infinity=True)
+    | st.integers(-(10**15), 10**15)
+    | st.sampled_from(["right", "left", "", "mediapipe", "openxr", "mano", "x"]),
+    lambda inner: (
+        st.lists(inner, max_size=30) | st.dictionaries(st.text(max_size=8), inner, max_size=4)
+    ),
+    max_leaves=40,
+)
+_POINT = st.lists(st.floats(allow_nan=True, allow_infinity=True), min_size=2, max_size=4) | (
+    st.none() | st.floats() | st.text(max_size=3)
+)
+
+
+@given(
+    keypoints=st.none() | st.lists(_POINT, min_size=19, max_size=27) | _JSON,
+    extra=st.dictionaries(
+        st.sampled_from(["layout", "handedness", "confidence", "wrist", "names", "frame"]),
+        _JSON | st.floats(0, 1),
+        max_size=4,
+    ),
+)
+def test_any_keypoint_message_decodes_or_is_counted_malformed(
+    keypoints: object, extra: dict
+) -> None:
+    data = json.dumps({"stamp": 1.0, "keypoints": keypoints, **extra}).encode()
+    try:
+        message = decode_message(data)
+    except MessageError as exc:
+        assert exc.reason in MALFORMED_REASONS
+        return
+    assert message.kind == "keypoints"
+    assert message.handedness in ("right", "left", "")
+    assert message.confidence is None or 0 <= message.confidence <= 1
+    if message.keypoints is None:
+        assert message.confidence == 0.0
+    else:
+        assert message.keypoints.shape[1] == 3 and np.isfinite(message.keypoints).all()
 
 
 # ---------------------------------------------------------------------- the zmq source
