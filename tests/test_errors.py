@@ -25,10 +25,14 @@ def test_every_error_class_is_a_retarget_error_and_exported() -> None:
 
 
 def test_no_module_but_errors_defines_an_exception() -> None:
-    """An exception class defined anywhere else would be a second owner of errors."""
+    """An exception class defined anywhere else would be a second owner of errors. The hand
+    tracker (retarget/tracker/mediapipe_hands.py) is a standalone program run under another
+    Python that imports nothing of retarget: its one error class stays its own."""
     offenders = []
     for path in PACKAGE.rglob("*.py"):
         if path.name == "errors.py" and path.parent == PACKAGE:
+            continue
+        if path.parent == PACKAGE / "tracker":
             continue
         for node in ast.walk(ast.parse(path.read_text())):
             if isinstance(node, ast.ClassDef):
