@@ -85,6 +85,11 @@ def register(subparsers: Any) -> None:
         help="playback speed: 2 plays twice as fast as recorded, 0.5 at half speed (default 1)",
     )
     p.add_argument("--open", action="store_true", help="open the viewer URL in a web browser")
+    p.add_argument(
+        "--show-contacts",
+        action="store_true",
+        help="colour the slave's links that overlap another of its links (red)",
+    )
     p.set_defaults(run=run_view)
 
     p = add_command(
@@ -148,11 +153,12 @@ def play_live(
     loops: int | None,
     open_browser: bool = False,
     speed: float = 1.0,
+    show_contacts: bool = False,
 ) -> int:
     """Serve ``frames`` and play them ``speed`` times as fast as recorded until ``duration``
     [s, wall clock] / ``loops`` / Ctrl-C; print the URL and a summary."""
     with MeshcatServer(host=host, port=port) as server:
-        viewer = frames.viewer(window=server.window())
+        viewer = frames.viewer(window=server.window(), show_contacts=show_contacts)
         print(f"viewer: {server.web_url}")
         if host not in ("127.0.0.1", "localhost", "::1"):
             print(
@@ -201,7 +207,14 @@ def run_view(args: argparse.Namespace) -> int:
     frames = _prepare(args)
     print(describe(frames))
     return play_live(
-        frames, args.host, args.port, args.duration, args.loops, args.open, speed=args.speed
+        frames,
+        args.host,
+        args.port,
+        args.duration,
+        args.loops,
+        args.open,
+        speed=args.speed,
+        show_contacts=args.show_contacts,
     )
 
 

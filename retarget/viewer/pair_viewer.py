@@ -32,12 +32,20 @@ from numpy.typing import ArrayLike, NDArray
 
 from retarget.arm.follower import DEFAULT_MOUNT, FLANGE_FRAMES
 from retarget.errors import InputError, ViewerError
+from retarget.model.contact import HandContacts
 from retarget.model.descriptor import Mount
 from retarget.model.subspace import AXES, limit_extremes
 from retarget.transforms import rotation_z, rpy_matrix, transform, translation
 from retarget.viewer.html import SceneRecorder
 from retarget.viewer.playback import loop_schedule, playback_times
-from retarget.viewer.scene import ARM_COLOR, MASTER_COLOR, SLAVE_COLOR, HandVisual, rgb_int
+from retarget.viewer.scene import (
+    ARM_COLOR,
+    CONTACT_COLOR,
+    MASTER_COLOR,
+    SLAVE_COLOR,
+    HandVisual,
+    rgb_int,
+)
 from retarget.viewer.server import MeshcatServer
 
 if TYPE_CHECKING:
@@ -120,6 +128,10 @@ class PairViewer:
     ``method``: shown in the slave's label. ``arm``: a hand of kind ``arm`` (e.g. ``ur5``)
     that carries the slave; then :meth:`update` takes the arm's joint values too.
     ``tolerance``: a node's transform is re-sent when an entry changed by more than this.
+    ``show_contacts``: colour the slave's links that overlap another of its links (the
+    contact measures of :mod:`retarget.model.contact`; nothing for a slave without
+    collision geometry) in :data:`~retarget.viewer.scene.CONTACT_COLOR`; :attr:`in_contact`
+    names them for the last frame.
     """
 
     def __init__(
@@ -131,6 +143,7 @@ class PairViewer:
         arm: Hand | None = None,
         layout: Layout | None = None,
         tolerance: float = 1e-9,
+        show_contacts: bool = False,
     ) -> None:
         if arm is not None and arm.kind != "arm":
             raise ViewerError(
@@ -155,6 +168,12 @@ class PairViewer:
             role: [f"{ROOT}/{role}/{visual.joint_nodes[j]}" for j in visual.joint_ids]
             for role, visual in self._visuals.items()
         }
+        self._contacts: HandContacts | None = None
+        if show_contacts:
+            probe = HandContacts(slave)
+            self._contacts = probe if probe.has_geometry else None
+        #: the slave's links in contact at the last frame shown (show_contacts)
+        self.in_contact: frozenset[str] = frozenset()
         self._cube_low, self._cube_span = self._cube_range()
         self._root_T = self._static_roots()
         self.stats = UpdateStats()
@@ -294,6 +313,7 @@ class PairViewer:
         layout = self.layout
         self._sent.clear()
         self._last_inputs.clear()
+        self.in_contact = frozenset()  # every part is drawn in its own colour again
         self._set_property("/Background", "top_color", list(BACKGROUND))
         self._set_property("/Background", "bottom_color", list(BACKGROUND))
         self._set_property("/Grid", "visible", False)
@@ -470,8 +490,32 @@ class PairViewer:
         for path, matrix in changed:
             self._sent[path] = matrix
         sent = len(changed)
+        if self._contacts is not None:
+            sent += self._colour_contacts(q_slave)
         self._last_inputs["frame"] = key
         self.stats.add(time.perf_counter() - start, sent)
+        return sent
+
+    def _colour_contacts(self, q_slave: ArrayLike) -> int:
+        """Colour the slave's parts whose links are in contact (and restore the others);
+        returns how many colours were sent."""
+        assert self._contacts is not None
+        self._contacts.update(np.asarray(q_slave, dtype=float))
+        now = frozenset(self._contacts.contact_links())
+        if now == self.in_contact:
+            return 0
+        visual = self._visuals["slave"]
+        sent = 0
+        for part in visual.parts:
+            was, is_ = part.link in self.in_contact, part.link in now
+            if was == is_:
+                continue
+            color = CONTACT_COLOR if is_ else SLAVE_COLOR
+            rgb = [((rgb_int(color) >> shift) & 0xFF) / 255.0 for shift in (16, 8, 0)]
+            node = f"{ROOT}/slave/{visual.joint_nodes[part.joint_id]}/{part.name}"
+            self._set_property(node, "color", [*rgb, 1.0])
+            sent += 1
+        self.in_contact = now
         return sent
 
     # ------------------------------------------------------------------ playback

@@ -43,6 +43,8 @@ MESH_FORMATS = (".stl", ".dae", ".obj")
 MASTER_COLOR = "#e08a4f"
 SLAVE_COLOR = "#2f6fc9"
 ARM_COLOR = "#9aa0a8"
+#: colour of a slave link in contact with another (``PairViewer(show_contacts=True)``)
+CONTACT_COLOR = "#d62728"
 
 
 def node_name(text: str) -> str:
@@ -61,7 +63,8 @@ class VisualPart:
 
     ``joint_id``: the Pinocchio joint it moves with (0 = the hand's root link).
     ``placement``: 4x4 transform from that joint's frame to the geometry as meshcat draws it
-    (URDF visual origin, mesh scale, primitive axis convention) [m].
+    (URDF visual origin, mesh scale, primitive axis convention) [m]. ``link``: the URDF link
+    the visual belongs to.
     """
 
     name: str
@@ -69,6 +72,7 @@ class VisualPart:
     placement: FloatArray
     geometry: Any
     source: str
+    link: str = ""
 
 
 def _mesh_geometry(path: Path, cache: dict[Path, Any]) -> Any:
@@ -178,6 +182,7 @@ class HandVisual:
                     source=obj.meshPath
                     if Path(obj.meshPath).suffix
                     else type(obj.geometry).__name__,
+                    link=hand.model.frames[int(obj.parentFrame)].name,
                 )
             )
         self.parts: tuple[VisualPart, ...] = tuple(parts)

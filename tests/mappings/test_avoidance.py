@@ -30,6 +30,7 @@ from retarget.model.descriptor import descriptor_to_toml
 from retarget.model.kinematics import HandKinematics
 from retarget.model.registry import clear_cache
 from retarget.model.resources import robots_dir
+from retarget.viewer import PairViewer
 
 
 def _demo_q(stride: int = 1) -> np.ndarray:
@@ -277,3 +278,41 @@ def test_map_avoid_collisions_flags(tmp_path: Path, capsys: pytest.CaptureFixtur
     fingertip = [*args, "--output", str(out), "--method", "fingertip"]
     assert main([*fingertip, "--no-avoid-collisions", "--no-pinch"]) == 0
     assert "deepest self-penetration 9.79 mm, 45.2% of 679 frames" in capsys.readouterr().out
+
+
+# --------------------------------------------------------------------------- viewer
+class _Window:
+    """A meshcat window that keeps the colour commands it is sent."""
+
+    def __init__(self) -> None:
+        self.colours: list[tuple[str, list[float]]] = []
+
+    def send(self, command: object) -> None:
+        data = command.lower()  # type: ignore[attr-defined]
+        if data["type"] == "set_property" and data["property"] == "color":
+            self.colours.append((data["path"], data["value"]))
+
+
+def test_viewer_colours_the_links_in_contact() -> None:
+    q = _demo_q()
+    m = retarget.mapping("human", "allegro")
+    qs = m(q)
+    depth = _report("allegro", qs).depth_mm
+    assert depth is not None
+    deep, clear = int(np.argmax(depth)), int(np.argmin(depth))
+    window = _Window()
+    viewer = PairViewer(m.master, m.slave, window=window, show_contacts=True)
+    assert viewer.in_contact == frozenset() and window.colours == []
+    viewer.update(q[deep], qs[deep])
+    assert {"palm_link", "link_15.0"} <= viewer.in_contact
+    red = [c for _, c in window.colours]
+    assert red and all(c[:3] == pytest.approx([0xD6 / 255, 0x27 / 255, 0x28 / 255]) for c in red)
+    assert any("/slave/" in path for path, _ in window.colours)
+    coloured = len(window.colours)
+    viewer.update(q[clear], qs[clear])
+    assert viewer.in_contact == frozenset()
+    restored = [c for _, c in window.colours[coloured:]]
+    assert len(restored) == coloured  # each part back to the slave's colour
+    plain = PairViewer(m.master, m.slave, window=_Window())
+    plain.update(q[deep], qs[deep])
+    assert plain.in_contact == frozenset()
