@@ -139,6 +139,15 @@ class RecordingError(InputError):
     """A recording file (CSV / NPZ) cannot be read or does not match the hand."""
 
 
+class TruncatedRecordError(RecordingError):
+    """A binary recording ends inside a record, at byte ``offset`` (a file a crash cut off);
+    readers catch it to keep what came before."""
+
+    def __init__(self, offset: int) -> None:
+        super().__init__(f"the file ends inside a record at byte {offset}")
+        self.offset = offset
+
+
 class CalibrationError(RetargetError):
     """Calibration poses or a calibration file are unusable (missing pose, zero range, wrong hand)."""
 

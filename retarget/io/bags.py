@@ -50,7 +50,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from retarget import __version__
-from retarget.errors import RecordingError, choice_list, quote, shorten
+from retarget.errors import RecordingError, TruncatedRecordError, choice_list, quote, shorten
 from retarget.io.files import atomic_path, check_writable, output_target
 from retarget.io.limits import (
     MAX_DATA_BYTES,
@@ -547,25 +547,18 @@ _OP_METADATA = 0x0C
 _OP_NAMES = {1: "header", 2: "footer", 3: "schema", 4: "channel", 5: "message", 6: "chunk"}
 
 
-class _CutError(Exception):
-    """Records end inside a record (at byte ``offset``)."""
-
-    def __init__(self, offset: int) -> None:
-        self.offset = offset
-
-
 def _records(data: bytes, start: int, end: int) -> Iterator[tuple[int, int, bytes]]:
-    """(offset, opcode, body) of each record in ``data[start:end]``; :class:`_CutError` where one is
+    """(offset, opcode, body) of each record in ``data[start:end]``; :class:`TruncatedRecordError` where one is
     cut short."""
     pos = start
     while pos < end:
         if end - pos < 9:
-            raise _CutError(pos)
+            raise TruncatedRecordError(pos)
         opcode = data[pos]
         (length,) = struct.unpack_from("<Q", data, pos + 1)
         stop = pos + 9 + length
         if stop > end:
-            raise _CutError(pos)
+            raise TruncatedRecordError(pos)
         yield pos, opcode, data[pos + 9 : stop]
         pos = stop
 
@@ -748,7 +741,7 @@ def _scan(raw: bytes, label: str, keep: Callable[[Any, Any], bool]) -> _Scan:
                 try:
                     for _, code, part in _records(data, 0, len(data)):
                         take(offset, code, part, True)
-                except _CutError:
+                except TruncatedRecordError:
                     raise RecordingError(
                         f"{label}: byte {offset}: a damaged chunk (a record inside it is cut short)"
                     ) from None
@@ -756,7 +749,7 @@ def _scan(raw: bytes, label: str, keep: Callable[[Any, Any], bool]) -> _Scan:
             take(offset, opcode, body, False)
         else:
             pos = len(raw)
-    except _CutError as cut:
+    except TruncatedRecordError as cut:
         pos = cut.offset
     if first:
         raise RecordingError(f"{label}: not an MCAP file (it holds no header record)")
