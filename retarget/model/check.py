@@ -84,7 +84,9 @@ def _palm(hand: Hand, analysis: HandAnalysis) -> list[str]:
     p = T_palm_link[:3, :3] @ p_link_analysis + T_palm_link[:3, 3]
     bases_palm, tips_palm = bases @ R.T + p, tips @ R.T + p
     problems = []
-    others = [i for i, f in enumerate(analysis.fingers) if f.name != "thumb"]
+    others = [i for i, f in enumerate(analysis.fingers) if f.name != "thumb"] or list(
+        range(len(analysis.fingers))
+    )
     pointing = (tips_palm[others] - bases_palm[others]).mean(axis=0)
     if pointing[2] < math.cos(math.radians(45)) * float(np.linalg.norm(pointing)):
         problems.append("the fingers do not point along +z")
