@@ -322,8 +322,9 @@ def _clock_seconds(rows: FloatArray, leading: Sequence[str]) -> FloatArray | Non
         return None
     h, m, s = (rows[:, list(leading).index(k)] for k in ("hour", "minute", "seconds"))
     day = rows[:, list(leading).index("day")] if "day" in leading else 0.0
-    t = ((day * 24 + h) * 60 + m) * 60 + s
-    return np.asarray(t - t[0], dtype=float)
+    with np.errstate(invalid="ignore", over="ignore"):  # non-finite times are refused next
+        t = ((day * 24 + h) * 60 + m) * 60 + s
+        return np.asarray(t - t[0], dtype=float)
 
 
 def read_device_text(path: str | Path, layout: DeviceLayout, rate: float = 60.0) -> DeviceRecording:
