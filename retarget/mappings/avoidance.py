@@ -54,6 +54,8 @@ MAX_ITERATIONS = 4
 TRUST_STEP = 0.1
 #: a step smaller than this [rad or m] ends the frame once the pose is clear
 STEP_TOLERANCE = 2e-3
+#: the same for the steps closing a pinch (the tips end at contact either way)
+PINCH_STEP_TOLERANCE = 5e-3
 #: a pose this much closer than the clearance [m] still counts as clear
 CLEARANCE_SLACK_M = 2e-4
 #: weight of the pinch pull (thumb tip to fingertip, squared metres) against the joint
@@ -207,7 +209,8 @@ class ContactPostStep:
         free = q_target
         if self.avoid and not self._clear(q_target):
             start = self._free if self._free is not None else q_target
-            free = self._descend(start, q_target, None, key)
+            # while pinching, the second stage keeps the pairs apart itself: no check here
+            free = self._descend(start, q_target, None, key, verify=not pinching)
         self._free = free
         if not pinching:
             self._previous = None
@@ -226,7 +229,12 @@ class ContactPostStep:
         return q
 
     def _descend(
-        self, start: FloatArray, q_target: FloatArray, goal: FloatArray | None, key: str
+        self,
+        start: FloatArray,
+        q_target: FloatArray,
+        goal: FloatArray | None,
+        key: str,
+        verify: bool = True,
     ) -> FloatArray:
         """Sequential QP steps from ``start`` toward the pose nearest ``q_target`` clear of
         collision and, with a ``goal`` (3,) [m], with the thumb-to-``key`` vector pulled
@@ -250,9 +258,11 @@ class ContactPostStep:
             q = np.minimum(np.maximum(q + step, self._lower), self._upper)
             self.iterations += 1
             size = float(np.abs(step).max())
-            if size < STEP_TOLERANCE:
+            if size < (STEP_TOLERANCE if goal is None else PINCH_STEP_TOLERANCE):
                 break  # a small step from a linearisation that held: done
             if goal is None and size < TRUST_STEP * 0.999:
+                if not verify:
+                    break  # the linearised optimum
                 contacts.update(q)
                 if contacts.min_distance() >= CLEARANCE_M - CLEARANCE_SLACK_M:
                     break  # the linearised optimum, and clear after the step: done

@@ -557,7 +557,7 @@ class SelfCollisionLimit(mink.Limit):
         """Detect again at the next call (after a jump of the configuration)."""
         self._at = None
 
-    def settle(self, configuration: mink.Configuration, moved: float = 0.02) -> float:
+    def settle(self, configuration: mink.Configuration, moved: float = 0.05) -> float:
         """The smallest signed distance [m] of the watched pairs at the end of a frame (inf:
         none within the detection distance): detected afresh when some joint has moved
         more than ``moved`` [rad or m] since the last detection (the rows are then those
