@@ -253,6 +253,12 @@ class FingertipIK:
         """The current actuated joint values (n,)."""
         return self.twin.q(self.configuration.data.qpos)
 
+    def current_tips(self) -> FloatArray:
+        """The fingertips (rows in :attr:`keys` order) at the current configuration, in the
+        palm frame [m], (k, 3)."""
+        world = self.configuration.data.xpos[self._tip_bodies]
+        return np.asarray((world - self._p_world_palm) @ self._R_world_palm)
+
     def tip_errors(self) -> FloatArray:
         """Distance of every fingertip to its current target [m], (k,)."""
         self.task.compute_error(self._mink_configuration)
@@ -511,26 +517,33 @@ class FingertipMapping(Mapping):
         )
         return np.asarray(np.linalg.norm(reached - targets, axis=-1).max(axis=-1))
 
-    def pinched_targets(self, human_tips: FloatArray, targets: FloatArray) -> FloatArray:
-        """``targets`` (T, k, 3) with, on frames where the master's thumb tip is within
-        ``pinch_mm`` (fully) to ``1.5 * pinch_mm`` (not at all) of another fingertip, the
-        thumb's and the nearest finger's targets drawn toward their midpoint by the pinch
-        weight: both at the midpoint for a full pinch, so the tips close until the
-        self-collision limit holds them at contact."""
+    def pinch_weights(self, human_tips: FloatArray) -> tuple[FloatArray, NDArray[np.int_]]:
+        """(pinch weight (T,) in [0, 1], the row of the finger the thumb pinches (T,)) for
+        master fingertips (T, k, 3): the weight is 1 where the master's thumb tip is within
+        ``pinch_mm`` of its nearest finger tip, 0 beyond ``1.5 * pinch_mm``, linear between
+        (all zero without the pinch)."""
+        frames = human_tips.shape[0]
         if self._pinch is None:
-            return targets
+            return np.zeros(frames), np.zeros(frames, dtype=int)
         thumb, others = self._pinch
         gaps = np.linalg.norm(human_tips[:, others] - human_tips[:, thumb : thumb + 1], axis=2)
         nearest = np.argmin(gaps, axis=1)
-        frames = np.arange(gaps.shape[0])
-        weight = pinch_weight(gaps[frames, nearest] * 1e3, self.pinch_mm)
-        if not weight.any():
-            return targets
+        weight = pinch_weight(gaps[np.arange(frames), nearest] * 1e3, self.pinch_mm)
+        return weight, others[nearest]
+
+    def pinched_target(self, targets: FloatArray, weight: float, finger: int) -> FloatArray:
+        """One frame's targets (k, 3) with the thumb's and ``finger``'s drawn, by ``weight``,
+        toward the midpoint of where the two robot tips are now (the IK's current pose): a
+        full pinch puts both targets there, so the tips close onto each other (whatever the
+        hand can reach of the human's targets) until the self-collision limit holds them at
+        contact."""
+        assert self._pinch is not None
+        thumb = self._pinch[0]
+        current = self.ik.current_tips()
+        middle = 0.5 * (current[thumb] + current[finger])
         out = targets.copy()
-        finger = others[nearest]
-        half = (out[frames, finger] - out[:, thumb]) * (0.5 * weight)[:, None]
-        out[:, thumb] += half
-        out[frames, finger] -= half
+        out[thumb] += weight * (middle - out[thumb])
+        out[finger] += weight * (middle - out[finger])
         return out
 
     def human_tips(self, q_master: ArrayLike) -> FloatArray:
@@ -560,17 +573,27 @@ class FingertipMapping(Mapping):
             goal = tips @ self._gain_T
             pinched = goal
             if self._pinch is not None:
-                pinched = self.pinched_targets(tips[None], goal[None])[0]
+                weight, finger = self.pinch_weights(tips[None])
+                if weight[0] > 0:
+                    pinched = self.pinched_target(goal, float(weight[0]), int(finger[0]))
             q1, res = self.ik.solve_checked(pinched)
             q1 = np.minimum(np.maximum(q1, lower), upper)
             if pinched is not goal:  # the residual is to the unpinched targets
                 res = float(self._tip_errors(q1[None], goal[None])[0])
             return MappingResult(q=q1, clamped=0, clamped_frames=0, residual=np.array([res]))
         goals = self.targets(tips)
-        pinched = self.pinched_targets(tips, goals)
-        q, residual = self.ik.solve_many(pinched)
-        if pinched is not goals:  # the residual is to the unpinched targets
-            moved = np.flatnonzero(np.any(pinched != goals, axis=(1, 2)))
+        weights, fingers = self.pinch_weights(tips)
+        if not weights.any():
+            q, residual = self.ik.solve_many(goals)
+        else:  # frame by frame: a pinch closes onto where the robot's tips are
+            q = np.empty((goals.shape[0], self.slave.n))
+            residual = np.empty(goals.shape[0])
+            for t in range(goals.shape[0]):
+                goal = goals[t]
+                if weights[t] > 0:
+                    goal = self.pinched_target(goal, float(weights[t]), int(fingers[t]))
+                q[t], residual[t] = self.ik.solve_checked(np.ascontiguousarray(goal))
+            moved = np.flatnonzero(weights > 0)  # the residual is to the unpinched targets
             residual[moved] = self._tip_errors(q[moved], goals[moved])
         # the QP keeps joints within limits up to its own tolerance: only count real clamps
         slight = ((q < lower) & (q >= lower - _LIMIT_SLACK)) | (
