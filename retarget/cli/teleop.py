@@ -37,7 +37,11 @@ Sources (--source):
                          --layout, e.g. --layout graspdb14), at its own timing x --replay-speed
                          (0 = one frame per tick); the loop stops at its end
   zmq://HOST:PORT        glove frames from a ZeroMQ publisher: JSON {"names": [...],
-                         "values": [...], "stamp": seconds, "wrist": {...} optional}
+                         "values": [...], "stamp": seconds, "wrist": {...} optional}; or a
+                         hand tracker's keypoints (`retarget track --publish`): {"keypoints":
+                         [[x, y, z], ...21] or null, "handedness": "right", "confidence": 0.97,
+                         "stamp": seconds}, the master (human) fitted to each frame; frames
+                         without a hand, below --min-confidence or of the other hand rejected
   serial:PORT            a CyberGlove (e.g. serial:/dev/ttyUSB0) with --glove-calibration
   keyboard               spread/size/curl by keys: q/a, w/s, e/d; space = origin; x = stop
   gamepad[:DEVICE]       the same three axes from a joystick (default /dev/input/js0)
@@ -120,6 +124,14 @@ def register(subparsers: Any) -> None:
         help="with --arm: reject a wrist pose that moved more than M metres since the previous "
         "one (default 0.1); the arm holds, then catches up at --safe-speed",
     )
+    p.add_argument(
+        "--min-confidence",
+        type=float,
+        default=0.6,
+        metavar="C",
+        help="reject a hand tracker's keypoint frames of confidence below C (0..1, default "
+        "0.6; MediaPipe's is its handedness score) and those without a hand",
+    )
     p.add_argument("--max-bytes", type=int, default=MAX_BYTES, help="largest network message")
     p.add_argument(
         "--realtime",
@@ -142,6 +154,7 @@ def session_options(args: argparse.Namespace) -> SessionOptions:
         safe_speed=args.safe_speed,
         wrist_workspace=args.wrist_workspace,
         wrist_jump=args.wrist_jump,
+        min_confidence=args.min_confidence,
     )
     return SessionOptions(
         slave=args.slave,

@@ -17,6 +17,8 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 import retarget
+from retarget.cli.main import build_parser, main
+from retarget.cli.teleop import session_options
 from retarget.errors import MessageError, TeleopError
 from retarget.mappings.keypoint_fit import model_keypoints
 from retarget.mappings.keypoint_layouts import from_mediapipe
@@ -329,3 +331,14 @@ def test_keypoints_for_a_master_that_is_not_the_human_model_are_rejected(human, 
     assert loop.stats.rejected["keypoint_fit"] == 3
     assert len(loop.stats.warnings) == 1 and "human" in loop.stats.warnings[0]
     assert all(c.q_master is None for c in commands)
+
+
+def test_teleop_takes_min_confidence(capsys: pytest.CaptureFixture[str]) -> None:
+    argv = ["teleop", "--to", "sdh8", "--source", "zmq://127.0.0.1:5557", "--min-confidence"]
+    args = build_parser("teleop").parse_args([*argv, "0.9"])
+    assert session_options(args).safety.min_confidence == 0.9
+    assert (
+        session_options(build_parser("teleop").parse_args(argv[:-1])).safety.min_confidence == 0.6
+    )
+    assert main([*argv, "1.5", "--duration", "0.1"]) == 2
+    assert "min_confidence=1.5 is invalid" in capsys.readouterr().err
