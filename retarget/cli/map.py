@@ -134,6 +134,11 @@ def register(subparsers: Any) -> None:
         help="do not measure the slave's self-penetration and pinch gap (the summary line)",
     )
     p.add_argument(
+        "--verbose",
+        action="store_true",
+        help="also print how long the mapping took (one run; retarget bench measures per frame)",
+    )
+    p.add_argument(
         "--force",
         action="store_true",
         help="write an output that is a symbolic link (to its target) or a device / FIFO (into "
@@ -220,10 +225,14 @@ def run(args: argparse.Namespace) -> int:
         topic=args.output_topic or JOINT_STATES_TOPIC,
         force=args.force,
     )
-    print(
-        f"mapped {frames} frames {m.master.name} -> {m.slave.name} ({m.method}) in "
-        f"{elapsed * 1e3:.3f} ms ({elapsed / max(frames, 1) * 1e6:.3f} us/frame)"
-    )
+    timing = ""
+    if args.verbose:
+        # one run of a short recording times the start-up, not the mapping: say so
+        per_frame = elapsed / max(frames, 1) * 1e6
+        timing = f" in {elapsed * 1e3:.3f} ms ({per_frame:.3f} us/frame" + (
+            ", one run: see retarget bench for per-frame figures)" if frames < 10_000 else ")"
+        )
+    print(f"mapped {frames} frames {m.master.name} -> {m.slave.name} ({m.method}){timing}")
     if args.input_kind == "keypoints" and m.method != "fingertip":
         print(
             f"keypoints ({layout.name}) fitted to {m.master.name}: operator scale "

@@ -241,7 +241,7 @@ def test_cli_maps_a_recording_with_every_method(
     tmp_path: Path, human_csv: Path, method: str, slave: str, capsys: pytest.CaptureFixture[str]
 ) -> None:
     out = tmp_path / f"{slave}_{method}.npz"
-    args = ["map", "--from", "human", "--to", slave, "--method", method]
+    args = ["map", "--from", "human", "--to", slave, "--method", method, "--verbose"]
     assert main([*args, "--input", str(human_csv), "--output", str(out)]) == 0
     mapped = read_recording(out)
     hand = retarget.load_hand(slave)
