@@ -566,7 +566,11 @@ class TeleopLoop:
             self._take_warnings(sink)
         if self.status is not None:
             self._collect()
-            self.status.write("\r" + self.stats.status_line(t, self.safety.state))
+            # a terminal gets one line rewritten in place; a log or pipe gets plain lines
+            if _is_terminal(self.status):
+                self.status.write("\r" + self.stats.status_line(t, self.safety.state))
+            else:
+                self.status.write(self.stats.status_line(t, self.safety.state) + "\n")
             self.status.flush()
 
     def _finish(self, held: _Held, failed: bool) -> None:
@@ -581,7 +585,8 @@ class TeleopLoop:
         self._collect()
         stats = self.stats
         if self.status is not None and stats.steps:
-            self.status.write("\r" + stats.status_line(stats.elapsed, self.safety.state) + "\n")
+            start = "\r" if _is_terminal(self.status) else ""
+            self.status.write(start + stats.status_line(stats.elapsed, self.safety.state) + "\n")
             self.status.flush()
         dead = [s for s, sup in self._supervised(held.opened) if sup.dead]
         errors = self._close_sources([src for src in held.opened if src not in dead])
@@ -685,3 +690,12 @@ def _counters(source: Source, previous: dict[str, int]) -> dict[str, int]:
         return dict(source.counters())
     except Exception:  # the statistics never end a run
         return dict(previous)
+
+
+def _is_terminal(stream: Any) -> bool:
+    """Whether a status stream is an interactive terminal (else it gets plain lines)."""
+    isatty = getattr(stream, "isatty", None)
+    try:
+        return bool(isatty()) if callable(isatty) else False
+    except (OSError, ValueError):  # a closed or detached stream
+        return False
