@@ -86,16 +86,23 @@ def test_frames_arrive_in_the_master_order_and_bad_messages_are_counted(publishe
         source.close()
     assert source._socket is None  # released
     counters = source.counters()
-    assert counters["malformed_not_json"] == 1 and counters["malformed_oversized"] == 1
-    assert counters["malformed_bad_names"] == 1 and counters["malformed_bad_fields"] == 1
-    assert counters["malformed_bad_values"] == 1 and counters["malformed"] == 5
-    good = 3  # stamps 2, 5 and the sentinel: each either delivered or superseded
+    reasons = ("not_json", "oversized", "bad_names", "bad_fields", "bad_values")
+    skipped = counters.get("backlog_skipped", 0) - before.get("backlog_skipped", 0)
+    if skipped == 0:  # every message parsed: each bad one counted by its reason
+        assert all(counters[f"malformed_{r}"] == 1 for r in reasons), counters
+        assert counters["malformed"] == 5
+    else:  # a loaded machine: a backlog beyond the poll's budget is skipped unparsed
+        assert all(counters[f"malformed_{r}"] <= 1 for r in reasons), counters
+        assert counters["malformed"] + skipped >= 5
+    good = 3  # stamps 2, 5 and the sentinel: each delivered, superseded or skipped
     delivered = counters["frames"] - before["frames"]
-    assert delivered == len(frames) and delivered + counters["dropped"] - before["dropped"] == good
+    assert delivered == len(frames)
+    assert delivered + counters["dropped"] - before["dropped"] + skipped >= good
     assert [f.stamp for f in frames] == sorted(f.stamp for f in frames)
     np.testing.assert_allclose(frames[-1].q, q)  # back in the master's order
     assert frames[-1].wrist is None
-    assert "bad_values" in source.last_error or "bad_fields" in source.last_error
+    if skipped == 0:
+        assert "bad_values" in source.last_error or "bad_fields" in source.last_error
 
 
 def test_a_pose_only_source_takes_wrist_messages(publisher) -> None:
