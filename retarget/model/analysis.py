@@ -414,6 +414,9 @@ def _opposition(work: _Work, rng: np.random.Generator) -> list[float]:
     scores = []
     for f in range(len(work.tip_bodies)):
         others = [i for i in range(len(reference)) if i != f]
+        if not others:  # a one-finger hand opposes nothing
+            scores.append(1.0)
+            continue
         start = float(np.mean(np.linalg.norm(reference[others] - reference[f], axis=1)))
         joints = _finger_actuated(work, f)
         best = start
