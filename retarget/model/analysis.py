@@ -285,7 +285,6 @@ class _Work:
     tip_local: list[FloatArray]
     from_geometry: list[bool]
     palm_rotation_axes: FloatArray = field(default_factory=lambda: np.eye(3))
-    palm_origin: FloatArray = field(default_factory=lambda: np.zeros(3))
 
     def tips(self, q: FloatArray) -> FloatArray:
         """Fingertips (f, 3) in the palm body's frame at ``q``."""
@@ -488,7 +487,7 @@ def analyse_source(
     palm_axes, palm_origin, along_thumb, side = _palm_frame(
         work, thumb, ordered, tips, bases, across
     )
-    work.palm_rotation_axes, work.palm_origin = palm_axes, palm_origin
+    work.palm_rotation_axes = palm_axes
     names = _name_fingers(thumb, ordered)
     findings, chosen = _tag_joints(work, thumb, ordered, names, across, dict(origin or {}))
     rank = {name: k for k, name in enumerate(FINGER_NAMES)}

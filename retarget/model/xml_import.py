@@ -166,10 +166,9 @@ def parse_xml(path: str | Path) -> XmlHand:
     )
 
 
-def tags_from_xml(hand: XmlHand, source: str) -> list[str]:
+def tags_from_xml(hand: XmlHand) -> list[str]:
     """One tag per joint: the sign and axis of its entry, or of its largest entry when the file
     puts a joint in several dimensions (then :func:`weights_from_xml` carries A itself)."""
-    del source
     return [dominant_tag(row) for row in weights_from_xml(hand)]
 
 
@@ -282,7 +281,7 @@ def import_xml(
             "to replace it, or --name to pick another name"
         )
     scale = math.pi / 180.0 if degrees else 1.0
-    tags = tags_from_xml(model, source)
+    tags = tags_from_xml(model)
     folder = writable_folder(registry)
     urdf_text = None
     if urdf is not None:

@@ -689,7 +689,7 @@ def test_authors_xml(scratch: Path, data: bytes, with_import: bool) -> None:
     assert 1 <= model.n <= 1024
     for values_ in (model.origin, model.maxima, model.minima, *model.entries.values()):
         assert all(0 <= k < model.n and math.isfinite(v) for k, v in values_.items())
-    tags = outcome(lambda: tags_from_xml(model, str(path)))
+    tags = outcome(lambda: tags_from_xml(model))
     if tags is not None:
         assert len(tags) == model.n
         if with_import:
