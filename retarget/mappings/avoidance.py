@@ -64,6 +64,10 @@ STEP_TOLERANCE = 2e-3
 PINCH_STEP_TOLERANCE = 5e-3
 #: a pose this much closer than the clearance [m] still counts as clear
 CLEARANCE_SLACK_M = 2e-4
+#: a joint the post-step moved out of the mapped pose returns toward it by at most this
+#: fraction of its range per frame once the contact no longer needs it (the finger a thumb
+#: pushed aside comes back over a few frames rather than in one jump)
+RELEASE_FRACTION = 0.04
 #: weight of the pinch pull (thumb tip to fingertip, squared metres) against the joint
 #: distance (squared radians): 1e4 / m^2
 PINCH_WEIGHT = 1e4
@@ -183,8 +187,11 @@ class ContactPostStep:
             for key, frame in slave.fingertip_frames.items()
         }
         self._tip_jac = np.zeros((2, 3, nv))
+        self._release = RELEASE_FRACTION * (self._upper - self._lower)
         self._previous: FloatArray | None = None  # the last pinched pose
         self._free: FloatArray | None = None  # the last pose of the first stage
+        #: the first stage's offset from its mapped pose in the last frame (None: none)
+        self._offset: FloatArray | None = None
         self.iterations = 0
         self.moved = 0
 
@@ -192,6 +199,7 @@ class ContactPostStep:
         """Forget the previous frame (the next frame starts from its own mapped pose)."""
         self._previous = None
         self._free = None
+        self._offset = None
         self.moved = 0
 
     def _clear(self, q0: FloatArray) -> bool:
@@ -212,12 +220,15 @@ class ContactPostStep:
         pinching = self.pinch and weight > 0.0 and bool(key)
         if not self.active:
             return q_target
-        free = q_target
-        if self.avoid and not self._clear(q_target):
-            start = self._free if self._free is not None else q_target
+        reference = self._released(q_target)
+        free = reference
+        if self.avoid and not self._clear(reference):
+            start = self._free if self._free is not None else reference
             # while pinching, the second stage keeps the pairs apart itself: no check here
-            free = self._descend(start, q_target, None, key, verify=not pinching)
+            free = self._descend(start, reference, None, key, verify=not pinching)
         self._free = free
+        offset = free - q_target
+        self._offset = offset if bool(np.any(offset)) else None
         if not pinching:
             self._previous = None
             if not np.array_equal(free, q_target):
@@ -233,6 +244,18 @@ class ContactPostStep:
         if not np.array_equal(q, q_target):
             self.moved += 1
         return q
+
+    def _released(self, q_target: FloatArray) -> FloatArray:
+        """The pose the first stage pulls toward this frame: the mapped pose plus the last
+        frame's offset from it, each joint's offset shrunk by :data:`RELEASE_FRACTION` of
+        its range (the mapped pose itself once the offsets are gone). The collision
+        constraints still hold at it (it is checked, and descended from, as the mapped pose
+        would be); only how fast a pushed joint comes back is limited."""
+        offset = self._offset
+        if offset is None:
+            return q_target
+        shrunk = np.sign(offset) * np.maximum(np.abs(offset) - self._release, 0.0)
+        return np.minimum(np.maximum(q_target + shrunk, self._lower), self._upper)
 
     def _descend(
         self,

@@ -23,11 +23,10 @@ Python loop hands to daqp) makes the compiled loop give up on the frame
 
 from __future__ import annotations
 
-import ctypes
-import glob
-import os
 from collections.abc import Callable
 from typing import Any
+
+from retarget.model import native
 
 #: status of the compiled loop: the frame is done / a step needs what only the Python loop
 #: does (run it) / the self-collision limit's rows are wanted first (call again with them)
@@ -41,84 +40,17 @@ _loop: Callable[..., Any] | None = None
 _tried = False
 
 
-def _library(directory: str, pattern: str) -> ctypes.CDLL | None:
-    """The library matching ``pattern`` in ``directory`` that this process has loaded
-    already (MuJoCo's, NumPy's OpenBLAS), never another copy: a stale second file would run,
-    but not bit for bit as the Python loop."""
-    for path in sorted(glob.glob(os.path.join(directory, pattern))):
-        try:
-            return ctypes.CDLL(path, mode=os.RTLD_NOLOAD | os.RTLD_NOW)
-        except OSError:  # not loaded by this process
-            continue
-    return None
-
-
-def _symbols() -> dict[str, int] | None:
-    """Addresses of the C functions the loop calls, or None when one is not found."""
-    # deferred: only the compiled loop needs the libraries' files
-    import daqp
-    import mujoco
-    import numpy as np
-
-    mujoco_lib = _library(os.path.dirname(mujoco.__file__), "libmujoco.so*")
-    daqp_lib = _library(os.path.dirname(daqp.__file__), os.path.basename(daqp.__file__))
-    blas_dir = os.path.join(os.path.dirname(os.path.dirname(np.__file__)), "numpy.libs")
-    blas_lib = _library(blas_dir, "libscipy_openblas64_*.so")
-    if mujoco_lib is None or blas_lib is None or daqp_lib is None:
-        return None
-    names = {
-        "retarget_mj_kinematics": (mujoco_lib, "mj_kinematics"),
-        "retarget_mj_comPos": (mujoco_lib, "mj_comPos"),
-        "retarget_mj_jacBody": (mujoco_lib, "mj_jacBody"),
-        "retarget_mju_boxQP": (mujoco_lib, "mju_boxQP"),
-        "retarget_cblas_dsyrk": (blas_lib, "scipy_cblas_dsyrk64_"),
-        "retarget_cblas_dgemv": (blas_lib, "scipy_cblas_dgemv64_"),
-        # the C solver under daqp.solve (the structs of daqp 0.11: see DAQP_VERSIONS)
-        "retarget_daqp_quadprog": (daqp_lib, "daqp_quadprog"),
-    }
-    found: dict[str, int] = {}
-    for alias, (lib, name) in names.items():
-        try:
-            function = getattr(lib, name)
-        except AttributeError:
-            return None
-        address = ctypes.cast(function, ctypes.c_void_p).value
-        if not address:
-            return None
-        found[alias] = int(address)
-    return found
-
-
 def lean_loop() -> Callable[..., Any] | None:
     """The compiled loop (compiled on first use), or None: numba missing, a library or
-    symbol not found, or ``RETARGET_NO_COMPILED`` set."""
+    symbol not found (:func:`retarget.model.native.register`), the kernel not compiled here,
+    or ``RETARGET_NO_COMPILED`` set."""
     global _loop, _tried
+    if not native.enabled():
+        return None
     if _tried:
         return _loop
     _tried = True
-    if os.environ.get("RETARGET_NO_COMPILED", "") not in ("", "0"):
-        return None
-    try:
-        # deferred: numba is the optional extra 'fast'; without it the Python loop runs
-        import llvmlite.binding as llvm
-        import numba  # noqa: F401
-    except ImportError:
-        return None
-    try:
-        symbols = _symbols()
-    except OSError:
-        return None
-    if symbols is None:
-        return None
-    for alias, address in symbols.items():
-        llvm.add_symbol(alias, address)
-    try:
-        # deferred: importing the kernel module compiles it (numba), after the symbols exist
-        from retarget.mappings import _ik_compiled_kernel
-    except Exception:  # numba cannot cache or compile it here: the Python loop runs instead
-        return None
-
-    _loop = _ik_compiled_kernel.lean_iterate
+    _loop = native.compiled("retarget.mappings._ik_compiled_kernel", "lean_iterate")
     return _loop
 
 

@@ -38,7 +38,7 @@ import weakref
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import mujoco
 import numpy as np
@@ -46,6 +46,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from retarget.errors import InputError
 from retarget.io.files import atomic_path
+from retarget.model import native
 from retarget.model.kinematics import HandKinematics
 from retarget.model.resources import NativeOutput
 from retarget.model.twin import mujoco_twin, mujoco_xml
@@ -281,6 +282,29 @@ class Contacts:
         return int(self.dist.size)
 
 
+#: geom pairs the compiled rows hold (more: the Python code computes them)
+_COMPILED_PAIRS = 64
+#: the compiled rows function, its arguments after the contacts and offsets, and the
+#: distance and row buffers it writes
+_CompiledRows = tuple[Callable[..., int], tuple[Any, ...], FloatArray, FloatArray]
+_offsets: tuple[int, int, int] | None = None
+
+
+def _contact_offsets(data: mujoco.MjData) -> tuple[int, int, int]:
+    """Byte offsets of ``pos``, ``frame`` and ``geom`` from ``dist`` in MuJoCo's
+    ``mjContact`` (read once from the binding's views of a data with contacts)."""
+    global _offsets
+    if _offsets is None:
+        contact = data.contact
+        base = contact.dist.ctypes.data
+        _offsets = (
+            contact.pos.ctypes.data - base,
+            contact.frame.ctypes.data - base,
+            contact.geom.ctypes.data - base,
+        )
+    return _offsets
+
+
 class ContactQuery:
     """Contact queries on a MuJoCo model made for them (:func:`contact_model`), with its own
     ``MjData`` (not shared between threads).
@@ -314,6 +338,8 @@ class ContactQuery:
         self._empty = Contacts(
             np.zeros((0, 2), int), np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3))
         )
+        self._compiled: _CompiledRows | None = None
+        self._compiled_tried = False
 
     # ----------------------------------------------------------------- state
     def update_qpos(self, qpos: ArrayLike, jacobians: bool = False) -> None:
@@ -399,6 +425,10 @@ class ContactQuery:
 
         A contact's row is ``n . (J(p2) - J(p1))``: the point Jacobians (``mj_jac``) at
         ``p1 = pos - dist/2 n`` on the first geom and ``p2 = pos + dist/2 n`` on the second."""
+        if found is None and closest:
+            compiled = self._compiled_rows()
+            if compiled is not None:
+                return compiled
         found = self.contacts(closest) if found is None else found
         k = len(found)
         nv = self.model.nv
@@ -415,7 +445,55 @@ class ContactQuery:
             mujoco.mj_jac(model, data, jacs[i, 0], None, p1[i], b1)
             mujoco.mj_jac(model, data, jacs[i, 1], None, p2[i], b2)
         difference = jacs[:k, 1] - jacs[:k, 0]
-        return found.dist.copy(), np.einsum("ik,ikv->iv", n, difference)
+        # n . difference term by term, left to right (the compiled rows' order, bit for bit)
+        rows = n[:, 0:1] * difference[:, 0] + n[:, 1:2] * difference[:, 1]
+        rows += n[:, 2:3] * difference[:, 2]
+        return found.dist.copy(), rows
+
+    def _compiled_rows(self) -> tuple[FloatArray, FloatArray] | None:
+        """:meth:`rows` (closest contact per pair, detected now) with the contacts read and
+        the rows computed by compiled code (:mod:`retarget.model._contact_kernel`, the same
+        rows bit for bit); None when compiled code cannot run here (numba not installed) or
+        found more pairs than its buffers hold (the Python code then runs)."""
+        state = self._compiled_state()
+        if state is None:
+            return None
+        model, data = self.model, self.data
+        mujoco.mj_collision(model, data)
+        if not data.ncon:
+            return np.zeros(0), np.zeros((0, model.nv))
+        dist = data.contact.dist
+        offsets = _contact_offsets(data)
+        kernel, arguments, out_dist, out_rows = state
+        k = kernel(int(model._address), int(data._address), dist, *offsets, *arguments)
+        if k < 0:
+            return None
+        return out_dist[:k].copy(), out_rows[:k].copy()
+
+    def _compiled_state(self) -> _CompiledRows | None:
+        """The compiled rows function and its buffers (made on first use), or None."""
+        if not self._compiled_tried:
+            self._compiled_tried = True
+            kernel = native.compiled("retarget.model._contact_kernel", "contact_rows")
+            if kernel is not None:
+                self._compiled = self._compiled_buffers(kernel)
+        return self._compiled
+
+    def _compiled_buffers(self, kernel: Callable[..., int]) -> _CompiledRows:
+        """The arguments of the compiled rows function after the contacts and offsets."""
+        model = self.model
+        nv, capacity = model.nv, _COMPILED_PAIRS
+        allowed = self._allowed_rows
+        filtered = allowed is not None
+        allowed_array = np.asarray(allowed if filtered else [[True]], dtype=np.bool_)
+        out_dist, out_rows = np.zeros(capacity), np.zeros((capacity, nv))
+        arguments = (
+            self._limit, allowed_array, filtered,
+            np.asarray(model.geom_bodyid, dtype=np.int32), np.zeros((2, 3, nv)),
+            np.zeros((2, 3)), np.zeros((capacity, 2), dtype=np.int32),
+            np.zeros(capacity, dtype=np.int64), out_dist, out_rows,
+        )  # fmt: skip
+        return kernel, arguments, out_dist, out_rows
 
 
 class HandContacts(ContactQuery):

@@ -98,13 +98,20 @@ def _report(slave: str, q: np.ndarray) -> ContactReport:
 
 @pytest.mark.parametrize("method", ["subspace", "joint", "geometric"])
 def test_post_step_leaves_no_frame_deeper_than_a_millimetre(method: str, tmp_path: Path) -> None:
-    """On the Allegro at its old thumb origin (on the shipped one, the subspace's post-step
-    jumps 0.17 rad at one demo frame, 1.8x the mapping's own largest jump)."""
+    """On the shipped Allegro and on the one at its old thumb origin. On the shipped one the
+    thumb sweeps over the index into the palm: without the release limit
+    (``RELEASE_FRACTION``) the subspace's post-step let the index go back in one frame,
+    a jump of 0.17 rad, 1.8x the mapping's own largest."""
     q = _demo_q()
     reg = _old_allegro(tmp_path)
-    plain = retarget.mapping("human", OLD_ALLEGRO, method, registry=reg)
+    for slave in ("allegro", OLD_ALLEGRO):
+        _no_deep_frame_and_no_jump(q, slave, method, reg)
+
+
+def _no_deep_frame_and_no_jump(q: np.ndarray, slave: str, method: str, reg: Path) -> None:
+    plain = retarget.mapping("human", slave, method, registry=reg)
     avoided = retarget.mapping(
-        "human", OLD_ALLEGRO, method, avoid_collisions=True, pinch=False, registry=reg
+        "human", slave, method, avoid_collisions=True, pinch=False, registry=reg
     )
     before, after = plain.map(q), avoided.map(q)
     report = contact_report(avoided.slave, after.q)
@@ -303,7 +310,7 @@ def test_map_avoid_collisions_flags(tmp_path: Path, capsys: pytest.CaptureFixtur
             str(demo_recording_path())]  # fmt: skip
     assert main([*args, "--output", str(out), "--avoid-collisions"]) == 0
     printed = capsys.readouterr().out
-    assert "avoidance: 151 of 679 frames moved out of collision or pinched" in printed
+    assert "avoidance: 152 of 679 frames moved out of collision or pinched" in printed
     assert "deepest self-penetration 0.00 mm, 0.0% of 679 frames" in printed
     fingertip = [*args, "--output", str(out), "--method", "fingertip"]
     assert main([*fingertip, "--no-avoid-collisions", "--no-pinch"]) == 0

@@ -9,6 +9,7 @@ import sys
 import pytest
 
 from retarget.mappings import ik_compiled
+from retarget.model import native
 
 
 @pytest.fixture
@@ -33,7 +34,7 @@ def test_a_kernel_that_cannot_be_imported_means_the_python_loop(
 
 def test_a_library_this_process_has_not_loaded_is_not_loaded_for_it(tmp_path) -> None:  # type: ignore[no-untyped-def]
     (tmp_path / "libscipy_openblas64_stale.so").write_bytes(b"not a library")
-    assert ik_compiled._library(str(tmp_path), "libscipy_openblas64_*.so") is None
+    assert native.library(str(tmp_path), "libscipy_openblas64_*.so") is None
 
 
 def test_a_loop_numba_cannot_compile_means_the_python_loop(
