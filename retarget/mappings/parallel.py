@@ -85,9 +85,12 @@ CONTINUE_FRAMES = 8
 SERIAL_PIECE_FRAMES = 512
 #: Frames per call of a stateless method (geometric: vectorised over frames).
 STATELESS_PIECE_FRAMES = 2048
-#: Frames a continuation typically maps before it agrees with the next chunk (about 60-450
-#: on the benchmark recordings): earlier chunks are that much shorter.
-EXPECTED_CONTINUATION = 256
+#: Frames a continuation typically maps before it joins the next chunk: one piece (it joins
+#: at a piece boundary of that chunk). Measured with the chunk boundary at 17 places of the
+#: 10k-frame benchmark recording: 64 frames at 11 of 17 on the Allegro (128-448 at the
+#: others, a stretch where a cold start takes another branch) and at 17 of 17 on the Dex3.
+#: Earlier chunks are that much shorter.
+EXPECTED_CONTINUATION = PIECE_FRAMES
 #: The fewest frames a worker's chunk gets (fewer frames: fewer workers).
 MIN_CHUNK_FRAMES = 256
 #: Rough cost of one frame by method [us], one core (``retarget bench``): decides whether
@@ -262,14 +265,28 @@ def piece_frames(m: Mapping) -> int:
 
 
 # --------------------------------------------------------------------------- workers
-def chunk_bounds(frames: int, workers: int, continues: bool) -> tuple[int, ...]:
-    """Where the chunks start and end: equal, except that with continuations (stateful
-    methods) every chunk but the last is shorter by the continuation a worker typically maps
-    past its end (:data:`EXPECTED_CONTINUATION` frames, at most a quarter of a chunk), so the
-    workers finish together."""
-    extra = min(EXPECTED_CONTINUATION, frames // (4 * workers)) if continues else 0
-    length = (frames - extra) / workers
-    return (*(round(i * length) for i in range(workers)), frames)
+def chunk_bounds(
+    frames: int, workers: int, continues: bool, warmup: int = WARMUP_FRAMES
+) -> tuple[int, ...]:
+    """Where the chunks start and end, sized so the workers finish together: with
+    continuations (stateful methods) every worker but the last also maps the continuation a
+    worker typically maps past its end (:data:`EXPECTED_CONTINUATION` frames, at most a
+    quarter of a chunk) and every worker but the first the ``warmup`` frames before its
+    chunk; each chunk is that much shorter."""
+    if not continues or workers == 1:
+        length = frames / workers
+        return (*(round(i * length) for i in range(workers)), frames)
+    extra = min(EXPECTED_CONTINUATION, frames // (4 * workers))
+    warm = min(warmup, frames // (4 * workers))
+    # the last chunk x frames: the first x + warm - extra, the others x - extra (each worker
+    # then maps x + warm frames in all)
+    last = (frames - warm + (workers - 1) * extra) / workers
+    lengths = [last + warm - extra, *([last - extra] * (workers - 2))]
+    starts, at = [0], 0.0
+    for length in lengths:
+        at += max(length, 1.0)
+        starts.append(round(at))
+    return (*starts, frames)
 
 
 @dataclass(frozen=True)
@@ -326,11 +343,14 @@ def _worker(
     work: FloatArray,
     shared: _Shared,
     results: Any,
+    built: Mapping | None = None,
 ) -> None:
     """One worker process: its chunk, then its continuation (see the module docstring); puts
-    ``(index, "ok", continuation)`` or ``(index, "error", (class name, message))``."""
+    ``(index, "ok", continuation)`` or ``(index, "error", (class name, message))``.
+    ``built``: the calling process's mapping, when the worker was forked from it (its copy
+    is used instead of building another)."""
     try:
-        results.put((index, "ok", _run_worker(index, spec, plan, work, shared)))
+        results.put((index, "ok", _run_worker(index, spec, plan, work, shared, built)))
     except KeyboardInterrupt:
         pass
     except Exception as exc:  # reported to the calling process, which raises it
@@ -338,10 +358,15 @@ def _worker(
 
 
 def _run_worker(
-    index: int, spec: MappingSpec, plan: _Plan, work: FloatArray, shared: _Shared
+    index: int,
+    spec: MappingSpec,
+    plan: _Plan,
+    work: FloatArray,
+    shared: _Shared,
+    built: Mapping | None = None,
 ) -> dict[str, Any]:
     q_out, res_out, cl_out, cf_out, done, _, _ = shared.views()
-    m = spec.build()
+    m = built if built is not None else spec.build()
     m.reset()
     start, stop = plan.bounds[index], plan.bounds[index + 1]
     frames = work.shape[0]
@@ -483,13 +508,25 @@ def _context() -> Any:
 
 
 def _run_processes(
-    ctx: Any, spec: MappingSpec, plan: _Plan, work: FloatArray, n_out: int, bar: ProgressBar
+    ctx: Any,
+    spec: MappingSpec,
+    plan: _Plan,
+    work: FloatArray,
+    n_out: int,
+    bar: ProgressBar,
+    built: Mapping | None = None,
 ) -> tuple[dict[int, dict[str, Any]], _Shared]:
+    """Start a worker per chunk and wait for all; ``built``: the mapping of this process,
+    handed to forked workers (a forked worker's copy is ready at once; spawned workers
+    build their own, about 1 s for the fingertip method)."""
     jobs = len(plan.bounds) - 1
     shared = _Shared(ctx, work.shape[0], n_out, jobs)
     results = ctx.SimpleQueue()
+    inherit = built if ctx.get_start_method() == "fork" else None
     processes = [
-        ctx.Process(target=_worker, args=(w, spec, plan, work, shared, results), daemon=True)
+        ctx.Process(
+            target=_worker, args=(w, spec, plan, work, shared, results, inherit), daemon=True
+        )
         for w in range(jobs)
     ]
     continuations: dict[int, dict[str, Any]] = {}
@@ -602,9 +639,9 @@ def map_parallel(
             return _serial(m, kind, work, bar, why)
         if estimated_seconds(m, total) < min_seconds:
             return _serial(m, kind, work, bar, f"short ({total} frames): one process")
-        bounds = chunk_bounds(total, workers, stateful(m))
+        bounds = chunk_bounds(total, workers, stateful(m), warmup)
         plan = _Plan(bounds, kind, stateful(m), warmup, float(tolerance), piece_frames(m))
-        continuations, shared = _run_processes(ctx, spec, plan, work, m.slave.n, bar)
+        continuations, shared = _run_processes(ctx, spec, plan, work, m.slave.n, bar, m)
         has_residual = m.method == "fingertip"
         q, residual, clamped, clamped_frames, replaced = _assemble(
             plan, shared, continuations, has_residual

@@ -190,6 +190,44 @@ def test_spawned_workers_build_their_own_mapping(monkeypatch: pytest.MonkeyPatch
     np.testing.assert_allclose(result.q, serial.q, rtol=0, atol=1e-6)
 
 
+def test_forked_workers_use_the_callers_mapping(monkeypatch: pytest.MonkeyPatch) -> None:
+    if parallel._context().get_start_method() != "fork":
+        pytest.skip("workers are spawned here: each builds its own")
+    m = mapping("human", "dex3", method="fingertip")
+
+    def build_again(self: object) -> None:
+        raise MappingError("a forked worker built its mapping again")
+
+    monkeypatch.setattr(parallel.MappingSpec, "build", build_again)
+    q = recording(700)
+    result = map_parallel("human", "dex3", q, "fingertip", jobs=2, min_seconds=0, mapping_built=m)
+    assert result.jobs == 2
+    serial = mapping("human", "dex3", method="fingertip").map(q)
+    np.testing.assert_allclose(result.q, serial.q, rtol=0, atol=1e-6)
+
+
+@pytest.mark.parametrize("frames", [4000, 10_000, 12_345])
+@pytest.mark.parametrize("workers", [2, 3, 4])
+def test_chunks_give_every_worker_the_same_frames(frames: int, workers: int) -> None:
+    """Each worker maps its chunk, the warmup before it (all but the first) and the expected
+    continuation after it (all but the last): the same number of frames, within one."""
+    warmup = parallel.WARMUP_FRAMES
+    bounds = parallel.chunk_bounds(frames, workers, True, warmup)
+    assert bounds[0] == 0 and bounds[-1] == frames and len(bounds) == workers + 1
+    assert (np.diff(bounds) > 0).all()
+    loads = [
+        bounds[w + 1]
+        - bounds[w]
+        + (warmup if w > 0 else 0)
+        + (parallel.EXPECTED_CONTINUATION if w < workers - 1 else 0)
+        for w in range(workers)
+    ]
+    assert max(loads) - min(loads) <= 1, loads
+    equal = parallel.chunk_bounds(frames, workers, False)
+    sizes = np.diff(equal)
+    assert sizes.max() - sizes.min() <= 1  # stateless: equal chunks, no continuation
+
+
 def _shared_with(values: np.ndarray, jobs: int) -> parallel._Shared:
     shared = parallel._Shared(multiprocessing.get_context("spawn"), len(values), 1, jobs)
     q, res, cl, _, _, _, _ = shared.views()
