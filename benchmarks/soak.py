@@ -1,9 +1,9 @@
 """A soak of the live loop: a replay source and a recording at 1 kHz for minutes on end.
 
-    python benchmarks/soak.py [--minutes 10] [--rate 1000] [--slave sdh8] [--realtime PRIO]
-        [--output benchmarks/results/soak.json] [--keep DIR]
+    python benchmarks/soak.py [--minutes 10] [--rate 1000] [--slave sdh8] [--method subspace]
+        [--realtime PRIO] [--output benchmarks/results/soak.json] [--keep DIR]
 
-The session ``retarget teleop --to sdh8 --source replay:DEMO --record run.csv --rate 1000``
+The session ``retarget teleop --to sdh8 [--method M] --source replay:DEMO --record run.csv --rate 1000``
 builds, with the bundled demo recording replayed in a loop at one frame per tick (every tick
 maps a new frame), for ``--minutes``. Per minute: ticks and achieved rate [Hz], overruns,
 latency (frame -> command) p50, p99 and max [ms], compute per tick p99 and max [ms], and the
@@ -127,6 +127,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--minutes", type=float, default=10.0, help="length of the soak [min]")
     parser.add_argument("--rate", type=float, default=1000.0, help="loop rate [Hz]")
     parser.add_argument("--slave", default="sdh8", help="the slave hand (master: human)")
+    parser.add_argument("--method", default="subspace", help="the mapping method")
     parser.add_argument("--output", type=Path, default=RESULTS / "soak.json")
     parser.add_argument("--keep", type=Path, default=None, help="keep the recording in DIR")
     parser.add_argument("--realtime", type=int, default=None, metavar="PRIO", help="SCHED_FIFO")
@@ -140,6 +141,7 @@ def main(argv: list[str] | None = None) -> int:
     source = ReplaySource(recording, human, speed=0, loop=True)
     options = SessionOptions(
         slave=args.slave,
+        method=args.method,
         rate=args.rate,
         duration=args.minutes * MINUTE_S,
         record=record,
@@ -162,7 +164,7 @@ def main(argv: list[str] | None = None) -> int:
             "rate_hz": args.rate,
             "master": "human",
             "slave": args.slave,
-            "method": "subspace",
+            "method": args.method,
             "source": f"replay:{demo_recording_path().name} (loop, one frame per tick, "
             f"{len(recording.q)} frames)",
             "record": "csv",

@@ -243,41 +243,48 @@ def session_options(args: argparse.Namespace) -> SessionOptions:
         raise TeleopError(
             "--source SOURCE is needed (synthetic, replay:FILE, zmq://HOST:PORT, ...)"
         )
-    safety = _safety(args)
     return SessionOptions(
         slave=args.slave,
         source=args.source,
         master=args.master,
-        method=args.method,
         calibration=args.calibration,
-        registry=tuple(args.registry or ()),
-        layout=args.layout,
-        glove_calibration=args.glove_calibration,
-        glove_bits=args.glove_bits,
-        glove_stream=args.glove_stream,
-        replay_speed=args.replay_speed,
-        max_bytes=args.max_bytes,
         arm=args.arm,
         pose_source=args.pose_source,
-        obstacles=tuple(args.obstacle),
-        scene=args.scene,
-        self_collision=args.self_collision,
         rate=args.rate if args.rate is not None else 100.0,
         duration=args.duration,
-        filter=args.filter,
-        filter_on=args.filter_on,
-        cutoff=args.cutoff,
-        min_cutoff=args.min_cutoff,
-        beta=args.beta,
-        safety=safety,
         realtime=args.realtime,
-        contact_rate=args.contact_rate,
-        avoid_collisions=args.avoid_collisions,
-        pinch=args.pinch,
         record=args.record,
         record_input=args.record_input,
         publish=args.publish,
+        **_hand_settings(args),
     )
+
+
+def _hand_settings(args: argparse.Namespace) -> dict[str, Any]:
+    """The session options one hand's loop takes from the arguments alike for one hand and
+    for each of two (mapping, input, arm scene, filter, safety, contacts)."""
+    return {
+        "method": args.method,
+        "registry": tuple(args.registry or ()),
+        "layout": args.layout,
+        "glove_calibration": args.glove_calibration,
+        "glove_bits": args.glove_bits,
+        "glove_stream": args.glove_stream,
+        "replay_speed": args.replay_speed,
+        "max_bytes": args.max_bytes,
+        "obstacles": tuple(args.obstacle),  # two hands: in each arm's own base frame
+        "scene": args.scene,
+        "self_collision": args.self_collision,
+        "filter": args.filter,
+        "filter_on": args.filter_on,
+        "cutoff": args.cutoff,
+        "min_cutoff": args.min_cutoff,
+        "beta": args.beta,
+        "safety": _safety(args),
+        "contact_rate": args.contact_rate,
+        "avoid_collisions": args.avoid_collisions,
+        "pinch": args.pinch,
+    }
 
 
 #: the per-side options of two hands (``--left-source`` ...), as argparse destinations
@@ -319,7 +326,7 @@ def bimanual_options(args: argparse.Namespace) -> BimanualOptions:
         raise TeleopError("two hands need both --left MASTER:SLAVE and --right MASTER:SLAVE")
     if args.slave:
         raise TeleopError("--to is for one hand; with --left / --right give each side's pair")
-    safety = _safety(args)
+    settings = _hand_settings(args)
     sides = {}
     for side in ("left", "right"):
         master, slave = hand_pair(getattr(args, side), f"--{side}")
@@ -330,29 +337,10 @@ def bimanual_options(args: argparse.Namespace) -> BimanualOptions:
             slave=slave,
             master=master,
             source=source,
-            method=args.method,
             calibration=getattr(args, f"{side}_calibration") or args.calibration,
-            registry=tuple(args.registry or ()),
-            layout=args.layout,
-            replay_speed=args.replay_speed,
-            max_bytes=args.max_bytes,
-            glove_calibration=args.glove_calibration,
-            glove_bits=args.glove_bits,
-            glove_stream=args.glove_stream,
             arm=getattr(args, f"{side}_arm") or args.arm,
             pose_source=getattr(args, f"{side}_pose_source") or args.pose_source,
-            obstacles=tuple(args.obstacle),  # in each arm's own base frame
-            scene=args.scene,
-            self_collision=args.self_collision,
-            filter=args.filter,
-            filter_on=args.filter_on,
-            cutoff=args.cutoff,
-            min_cutoff=args.min_cutoff,
-            beta=args.beta,
-            safety=safety,
-            contact_rate=args.contact_rate,
-            avoid_collisions=args.avoid_collisions,
-            pinch=args.pinch,
+            **settings,
         )
     zero = (0.0,) * 6
     options = BimanualOptions(

@@ -14,7 +14,11 @@ apart are left out). A pose that is already clear (no pair closer than :data:`CL
 and no pinch) is returned as it is, after one collision query. Otherwise the steps start from
 the previous frame's result (a warm start: the pose stays on the side of the contact it came
 from, so the output is continuous from frame to frame) or, for the first frame after a
-reset, from ``q0`` itself. Each step moves no joint more than :data:`TRUST_STEP`; at most
+reset, from ``q0`` itself. When a contact lets go (a thumb sweeping past the finger it
+pushed aside), the pushed joints come back toward the mapped pose by at most
+:data:`RELEASE_FRACTION` of their range per frame, not in one jump: each frame pulls toward
+the mapped pose plus the last frame's offset, shrunk by that much (the collision constraints
+hold there as anywhere). Each step moves no joint more than :data:`TRUST_STEP`; at most
 :data:`MAX_ITERATIONS` steps per frame (:data:`ESCAPE_ITERATIONS` while a measured pair still
 overlaps). A pose deep in collision may need more separation than one step can give (the QP
 is then infeasible): the step asks each pair for half of what the trust region and the limits
@@ -152,13 +156,19 @@ class ContactPostStep:
     """The post-step of one mapping (it keeps the previous frame: one per mapping).
 
     ``avoid``: push measured link pairs apart to :data:`CLEARANCE_M`; ``pinch``: close the
-    tips of a master pinch (needs the master). A slave without collision geometry leaves
+    tips of a master pinch (needs the master); ``release``: a joint the first stage moved
+    comes back to the mapped pose by at most :data:`RELEASE_FRACTION` of its range per frame. A slave without collision geometry leaves
     poses as they are (:attr:`active` False). :attr:`iterations` counts the QP steps of the
     last frame, :attr:`moved` the frames changed since the last reset.
     """
 
     def __init__(
-        self, slave: Hand, master: Hand | None = None, avoid: bool = True, pinch: bool = False
+        self,
+        slave: Hand,
+        master: Hand | None = None,
+        avoid: bool = True,
+        pinch: bool = False,
+        release: bool = True,
     ):
         self.slave = slave
         self.contacts = HandContacts(slave, margin=DETECTION_M)
@@ -187,7 +197,9 @@ class ContactPostStep:
             for key, frame in slave.fingertip_frames.items()
         }
         self._tip_jac = np.zeros((2, 3, nv))
-        self._release = RELEASE_FRACTION * (self._upper - self._lower)
+        #: per joint, the most the first stage's offset from the mapped pose shrinks per
+        #: frame (``release`` False: no limit, the nearest clear pose of every frame)
+        self._release = RELEASE_FRACTION * (self._upper - self._lower) if release else None
         self._previous: FloatArray | None = None  # the last pinched pose
         self._free: FloatArray | None = None  # the last pose of the first stage
         #: the first stage's offset from its mapped pose in the last frame (None: none)
@@ -252,7 +264,7 @@ class ContactPostStep:
         constraints still hold at it (it is checked, and descended from, as the mapped pose
         would be); only how fast a pushed joint comes back is limited."""
         offset = self._offset
-        if offset is None:
+        if offset is None or self._release is None:
             return q_target
         shrunk = np.sign(offset) * np.maximum(np.abs(offset) - self._release, 0.0)
         return np.minimum(np.maximum(q_target + shrunk, self._lower), self._upper)

@@ -9,8 +9,10 @@ checks each command and, where it overlaps, replaces it by the nearest pose out 
 collision (:class:`~retarget.mappings.avoidance.ContactPostStep`, avoidance only), which the
 safety then keeps within the same tick's velocity reach and the limits.
 
-It is on whenever the mapping avoids collisions; it costs one collision check of the slave
-per tick (tens of microseconds on the Allegro) and a QP only when the command overlaps.
+It is on whenever the mapping avoids collisions. A command equal to the mapping's own output
+(the target reached, the velocity limit not active) is clear by the mapping's avoidance and
+is not checked again; any other command costs one collision check of the slave (about 15 us
+on the Allegro) and a QP only when it overlaps.
 """
 
 from __future__ import annotations
@@ -43,7 +45,9 @@ class CollisionGuard:
     it changed."""
 
     def __init__(self, slave: Hand) -> None:
-        self.post = ContactPostStep(slave, avoid=True, pinch=False)
+        # the nearest clear pose of each command: no release limit (that is for a mapping's
+        # frame-to-frame continuity; the safety limits the command's speed here)
+        self.post = ContactPostStep(slave, avoid=True, pinch=False, release=False)
         self.moved = 0
 
     @property
@@ -59,6 +63,11 @@ class CollisionGuard:
             return None
         self.moved += 1
         return q
+
+    def vouched(self) -> None:
+        """This tick's command is the mapping's own clear output (not checked): the next
+        overlapping command starts from itself, not from a pose before it."""
+        self.post.reset()
 
     def reset(self) -> None:
         """Forget the warm start (a new run)."""

@@ -232,6 +232,9 @@ class TeleopLoop:
         self.stats.contacts = self.contacts.stats if self.contacts is not None else None
         self.stats.setup = self._setup_summary()
         self._last_good: float | None = None
+        #: the mapping's own output of the last good frame (None: none, or joint-filtered):
+        #: a command equal to it is clear by the mapping's avoidance, not checked again
+        self._vouched: FloatArray | None = None
         self._last_pose: float | None = None
         self._wrist: FloatArray | None = None
         self._q_master: FloatArray | None = None
@@ -278,7 +281,11 @@ class TeleopLoop:
         target, fresh_stamp = self._take_inputs(t, self._wall0 + t)
         command = self.safety.step(target, t, self._last_good)
         if self.collision_guard is not None:
-            command = self._kept_apart(command)
+            vouched = self._vouched
+            if vouched is not None and np.array_equal(command, vouched):
+                self.collision_guard.vouched()
+            else:
+                command = self._kept_apart(command)
         if self._arm_follows(t):
             self._step_arm(command)
         out = self._issue(self._checked(command), t, fresh_stamp)
@@ -411,9 +418,11 @@ class TeleopLoop:
         target = np.asarray(result.q, dtype=float)
         if target.shape != (self.slave.n,) or not np.isfinite(target).all():
             return target, None
+        self._vouched = target
         if self.filter is not None and self.filter_on == "joints":
             target = np.clip(self.filter(target, t), self.slave.lower, self.slave.upper)
             self.stats.filter_lag.add(self.filter.lag)
+            self._vouched = None  # a filtered pose is not one the mapping made clear
         self._q_master = q
         self._t_master = self.master.subspace.to_subspace(q)
         self._last_good = t

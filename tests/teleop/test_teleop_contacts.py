@@ -154,9 +154,63 @@ def test_a_non_finite_replacement_is_refused_and_counted() -> None:
     assert safety.rejected["command_non_finite"] == 1
 
 
+def _guard_calls(loop: TeleopLoop) -> list[np.ndarray]:
+    """The commands the loop's collision guard is asked about (recorded as it runs)."""
+    guard = loop.collision_guard
+    assert guard is not None
+    asked: list[np.ndarray] = []
+    apart = guard.apart
+
+    def recording(command: np.ndarray) -> np.ndarray | None:
+        asked.append(command.copy())
+        return apart(command)
+
+    guard.apart = recording  # type: ignore[method-assign]
+    return asked
+
+
+def test_the_guard_checks_only_commands_the_mapping_did_not_make() -> None:
+    """A command equal to the mapping's own output is clear by the mapping's avoidance (not
+    checked again); one the velocity limit holds back between targets is checked."""
+    m = retarget.mapping("human", "allegro", avoid_collisions=True)
+    free = TeleopLoop(m, SyntheticSource(m.master), rate=200)
+    outputs: list[np.ndarray] = []
+    mapped = free.mapping.map
+
+    def keep(q: np.ndarray) -> object:
+        result = mapped(q)
+        outputs.append(np.asarray(result.q, dtype=float).copy())
+        return result
+
+    free.mapping.map = keep  # type: ignore[method-assign]
+    asked = _guard_calls(free)
+    commands: list[np.ndarray] = []
+    free.sinks.append(CallbackSink(lambda c: commands.append(c.q.copy())))
+    free.run(max_steps=30, handle_signals=False)
+    for command, output in zip(commands, outputs):
+        if not np.array_equal(command, output):
+            assert any(np.array_equal(command, a) for a in asked)
+    assert len(asked) < len(commands)  # the held first pose is the mapping's own: skipped
+    slow = TeleopLoop(
+        retarget.mapping("human", "allegro", avoid_collisions=True),
+        SyntheticSource(m.master, hold=0.0, move=0.3),  # moving from the first tick
+        rate=200,
+        safety=SafetyConfig(velocity_scale=0.02),
+    )
+    held_back = _guard_calls(slow)
+    slow.run(max_steps=30, handle_signals=False)
+    assert len(held_back) >= 25  # the command lags the targets: checked on nearly every tick
+
+
 def test_a_failing_guard_is_switched_off_with_a_warning() -> None:
     m = retarget.mapping("human", "allegro", avoid_collisions=True)
-    loop = TeleopLoop(m, SyntheticSource(m.master), rate=200)
+    # a slow command: it lags the targets, so the guard checks it
+    loop = TeleopLoop(
+        m,
+        SyntheticSource(m.master, hold=0.0, move=0.3),
+        rate=200,
+        safety=SafetyConfig(velocity_scale=0.02),
+    )
     assert loop.collision_guard is not None
 
     def broken(command: np.ndarray) -> np.ndarray:
