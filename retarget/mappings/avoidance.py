@@ -239,11 +239,14 @@ class ContactPostStep:
             # while pinching, the second stage keeps the pairs apart itself: no check here
             free = self._descend(start, reference, None, key, verify=not pinching)
         self._free = free
-        offset = free - q_target
-        self._offset = offset if bool(np.any(offset)) else None
+        if free is q_target:  # clear, nothing to release: the common frame, no array work
+            self._offset = None
+        else:
+            offset = free - q_target
+            self._offset = offset if bool(np.any(offset)) else None
         if not pinching:
             self._previous = None
-            if not np.array_equal(free, q_target):
+            if free is not q_target and not np.array_equal(free, q_target):
                 self.moved += 1
             return free
         contacts = self.contacts

@@ -35,7 +35,6 @@ from numpy.typing import NDArray
 from retarget.errors import CalibrationError, RetargetError
 from retarget.io.recording import Recording, write_recording
 from retarget.mappings.keypoint_fit import KeypointFit
-from retarget.mappings.keypoint_layouts import to_mediapipe
 from retarget.model.calibration import POSE_NAMES, Calibration, calibrate, save_calibration
 from retarget.teleop.safety import InputGuard
 
@@ -95,23 +94,12 @@ class _FrameJoints:
         self._fit: KeypointFit | None = None
 
     def __call__(self, frame: Frame) -> FloatArray | None:
-        guard = self.guard
-        if frame.kind != "keypoints":
-            return guard.check(frame.q) if guard.check_side(frame.side) else None
-        points = frame.keypoints
-        if not guard.check_tracked(
-            points is not None, frame.confidence, frame.handedness or frame.side
-        ):
-            return None
-        assert points is not None
-        try:
-            if self._fit is None:
-                self._fit = KeypointFit(self.hand)
-            q = self._fit.fit_frame(to_mediapipe(points, frame.layout))
-        except RetargetError as exc:
-            guard.reject_fit(str(exc))
-            return None
-        return guard.check(q)
+        return self.guard.frame_joints(frame, self._fit_keypoints)
+
+    def _fit_keypoints(self, points: FloatArray) -> FloatArray:
+        if self._fit is None:
+            self._fit = KeypointFit(self.hand)
+        return self._fit.fit_frame(points)
 
 
 def capture_poses(

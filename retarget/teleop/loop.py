@@ -71,8 +71,7 @@ from typing import TYPE_CHECKING, Any, TextIO
 import numpy as np
 from numpy.typing import NDArray
 
-from retarget.errors import RetargetError, TeleopError
-from retarget.mappings.keypoint_layouts import to_mediapipe
+from retarget.errors import TeleopError
 from retarget.teleop.contacts import ContactMonitor
 from retarget.teleop.filters import Filter
 from retarget.teleop.keep_apart import CollisionGuard, avoids_collisions
@@ -334,22 +333,15 @@ class TeleopLoop:
         side pass (:meth:`~retarget.teleop.safety.InputGuard.check_tracked`), the keypoints
         fitted to the master by the mapping's own fit
         (:attr:`~retarget.mappings.base.Mapping.keypoint_fit`, warm-started frame to frame)."""
-        if frame.kind != "keypoints":
-            return self.guard.check(frame.q) if self.guard.check_side(frame.side) else None
-        points = frame.keypoints
-        handedness = frame.handedness or frame.side
-        if not self.guard.check_tracked(points is not None, frame.confidence, handedness):
-            return None
-        assert points is not None
-        try:
-            q = self.mapping.keypoint_fit.fit_frame(to_mediapipe(points, frame.layout))
-        except RetargetError as exc:
-            self.guard.reject_fit(str(exc))
-            if not self._fit_warned:
-                self._fit_warned = True
-                self._warn(f"keypoint frames rejected: {exc}")
-            return None
-        return self.guard.check(q)
+        q = self.guard.frame_joints(frame, self._fit_keypoints)
+        if self.guard.fit_error is not None and not self._fit_warned:
+            self._fit_warned = True
+            self._warn(f"keypoint frames rejected: {self.guard.fit_error}")
+        return q
+
+    def _fit_keypoints(self, points: FloatArray) -> FloatArray:
+        """MediaPipe keypoints (21, 3) [m] fitted to the master by the mapping's own fit."""
+        return self.mapping.keypoint_fit.fit_frame(points)
 
     def _poll(self, source: Source, role: str, wall: float) -> Frame | None:
         """Poll ``source`` (its ``role``: ``source`` or ``pose_source``) at wall time

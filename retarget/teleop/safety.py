@@ -46,10 +46,14 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from retarget.errors import TeleopError
+from retarget.errors import RetargetError, TeleopError
+from retarget.mappings.keypoint_layouts import to_mediapipe
 
 if TYPE_CHECKING:
+    from collections.abc import Callable
+
     from retarget.model.hand import Hand
+    from retarget.teleop.sources.base import Frame
 
 FloatArray = NDArray[np.float64]
 MAX_STEP_S = 0.05
@@ -137,6 +141,8 @@ class InputGuard:
     )
     clamped: int = 0
     last_reason: str = ""
+    #: why the last frame's keypoints could not be fitted (None: they were, or no fit ran)
+    fit_error: str | None = None
     anchor: FloatArray | None = None
     _previous_wrist: FloatArray | None = None
 
@@ -207,6 +213,32 @@ class InputGuard:
     def reject_fit(self, detail: str) -> None:
         """Count a keypoint frame whose keypoints could not be fitted (``keypoint_fit``)."""
         self._reject("keypoint_fit", detail)
+
+    def frame_joints(
+        self, frame: Frame, fit: Callable[[FloatArray], FloatArray]
+    ) -> FloatArray | None:
+        """The master's joint values of a source frame if it passes, else None (counted): a
+        joint frame's ``q`` (:meth:`check_side`, :meth:`check`); a hand tracker's keypoint
+        frame whose hand, confidence and side pass (:meth:`check_tracked`), its keypoints
+        (any layout, as MediaPipe's 21 [m]) fitted by ``fit`` (a
+        :class:`~retarget.errors.RetargetError` from it is counted as ``keypoint_fit``,
+        its message kept in :attr:`fit_error`) and then checked."""
+        self.fit_error = None
+        if frame.kind != "keypoints":
+            return self.check(frame.q) if self.check_side(frame.side) else None
+        points = frame.keypoints
+        if not self.check_tracked(
+            points is not None, frame.confidence, frame.handedness or frame.side
+        ):
+            return None
+        assert points is not None
+        try:
+            q = fit(to_mediapipe(points, frame.layout))
+        except RetargetError as exc:
+            self.fit_error = str(exc)
+            self.reject_fit(self.fit_error)
+            return None
+        return self.check(q)
 
     def check(self, q: ArrayLike) -> FloatArray | None:
         """The frame clamped to the master's limits, or None if it is rejected (not numbers
