@@ -75,8 +75,16 @@ WARMUP_FRAMES = 32
 CONFIRM_FRAMES = 3
 #: Default agreement tolerance [rad, or m for prismatic joints] per joint value.
 TOLERANCE = 1e-5
-#: Frames per call inside a worker's own chunk (its progress and merge granularity).
+#: Frames per call inside a worker's own chunk near its start, where a continuation may join
+#: it (joins fall on piece boundaries: the chunk's clamp counts are kept per piece).
 PIECE_FRAMES = 64
+#: How far into a chunk its pieces are :data:`PIECE_FRAMES` long; beyond, :data:`LATE_PIECE_FRAMES`
+#: (a call of the fingertip method costs about 0.3 ms besides its frames: 5-10 % of a
+#: chunk in 64-frame calls). A continuation longer than this joins at a late piece's end.
+JOIN_REGION_FRAMES = 512
+#: Frames per call in a chunk beyond :data:`JOIN_REGION_FRAMES` (a multiple of
+#: :data:`PIECE_FRAMES`).
+LATE_PIECE_FRAMES = 512
 #: Frames per call of a continuation (a call of one frame costs the fingertip method 0.35 ms
 #: more than a frame of a longer call); divides :data:`PIECE_FRAMES`, so joins stay aligned.
 CONTINUE_FRAMES = 8
@@ -304,6 +312,35 @@ class _Plan:
         """The worker whose chunk holds ``frame``."""
         return int(np.searchsorted(self.bounds, frame, side="right")) - 1
 
+    def _late(self) -> bool:
+        """Whether chunks switch to :data:`LATE_PIECE_FRAMES` past the join region (stateful
+        methods in pieces of :data:`PIECE_FRAMES`; a stateless method's pieces never join)."""
+        return self.stateful and self.piece == PIECE_FRAMES
+
+    def pieces(self, worker: int) -> list[tuple[int, int]]:
+        """The (start, stop) frames of each call of ``worker``'s own chunk: :attr:`piece`
+        frames each for the first :data:`JOIN_REGION_FRAMES`, then (stateful methods)
+        :data:`LATE_PIECE_FRAMES`."""
+        start, stop = self.bounds[worker], self.bounds[worker + 1]
+        out, a = [], start
+        while a < stop:
+            late = self._late() and a - start >= JOIN_REGION_FRAMES
+            b = min(a + (LATE_PIECE_FRAMES if late else self.piece), stop)
+            out.append((a, b))
+            a = b
+        return out
+
+    def piece_boundary(self, worker: int, frame: int) -> bool:
+        """True when a piece of ``worker``'s chunk ends at ``frame`` (a join may happen
+        there: the chunk's counts are kept per piece)."""
+        start, stop = self.bounds[worker], self.bounds[worker + 1]
+        offset = frame - start
+        if frame == stop:
+            return True
+        if not self._late() or offset <= JOIN_REGION_FRAMES:
+            return offset % self.piece == 0
+        return (offset - JOIN_REGION_FRAMES) % LATE_PIECE_FRAMES == 0
+
 
 class _Shared:
     """Arrays every process sees: the chunks' poses, residuals and per-piece clamp counts
@@ -372,8 +409,7 @@ def _run_worker(
     frames = work.shape[0]
     if plan.stateful and start > 0 and plan.warmup > 0:
         _call(m, plan.kind, work[max(0, start - plan.warmup) : start])
-    for a in range(start, stop, plan.piece):
-        b = min(a + plan.piece, stop)
+    for a, b in plan.pieces(index):
         r = _call(m, plan.kind, work[a:b])
         q_out[a:b] = r.q
         if r.residual is not None:
@@ -423,11 +459,9 @@ def _continue(
             agree = agree + 1 if ok else 0
         t = stop
         reach[index] = t
-        if agree >= CONFIRM_FRAMES:
-            chunk_start, chunk_stop = plan.bounds[owner], plan.bounds[owner + 1]
-            if (t - chunk_start) % plan.piece == 0 or t == chunk_stop:
-                joined[index] = owner
-                return _continuation(qs, residuals, clamped, clamped_frames, (t, owner))
+        if agree >= CONFIRM_FRAMES and plan.piece_boundary(owner, t):
+            joined[index] = owner
+            return _continuation(qs, residuals, clamped, clamped_frames, (t, owner))
     joined[index] = END
     return _continuation(qs, residuals, clamped, clamped_frames, (frames, -1))
 

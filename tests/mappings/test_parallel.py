@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import multiprocessing
 from typing import Any, ClassVar
 
@@ -226,6 +227,28 @@ def test_chunks_give_every_worker_the_same_frames(frames: int, workers: int) -> 
     equal = parallel.chunk_bounds(frames, workers, False)
     sizes = np.diff(equal)
     assert sizes.max() - sizes.min() <= 1  # stateless: equal chunks, no continuation
+
+
+def test_long_chunks_switch_to_long_pieces_and_still_equal_serial() -> None:
+    """Past the join region a chunk is mapped in long pieces (fewer calls); a join still
+    falls on a piece boundary and the result equals the serial run."""
+    q = recording(2400)
+    plan = parallel._Plan(parallel.chunk_bounds(len(q), 2, True), "joints", True, 32, 1e-5)
+    for worker in (0, 1):
+        pieces = plan.pieces(worker)
+        assert pieces[0][0] == plan.bounds[worker] and pieces[-1][1] == plan.bounds[worker + 1]
+        assert all(a[1] == b[0] for a, b in itertools.pairwise(pieces))
+        lengths = [b - a for a, b in pieces]
+        early = parallel.JOIN_REGION_FRAMES // parallel.PIECE_FRAMES
+        assert set(lengths[:early]) == {parallel.PIECE_FRAMES}
+        assert max(lengths[early:]) == parallel.LATE_PIECE_FRAMES
+        ends = {b for _, b in pieces}
+        span = range(plan.bounds[worker] + 1, plan.bounds[worker + 1] + 1)
+        assert ends == {t for t in span if plan.piece_boundary(worker, t)}
+    serial = mapping("human", "dex3", method="fingertip").map(q)
+    result = map_parallel("human", "dex3", q, "fingertip", jobs=2, min_seconds=0)
+    np.testing.assert_allclose(result.q, serial.q, rtol=0, atol=1e-6)
+    assert (result.clamped, result.clamped_frames) == (serial.clamped, serial.clamped_frames)
 
 
 def _shared_with(values: np.ndarray, jobs: int) -> parallel._Shared:
