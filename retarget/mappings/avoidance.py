@@ -173,6 +173,8 @@ class ContactPostStep:
         self.slave = slave
         self.contacts = HandContacts(slave, margin=DETECTION_M)
         self.avoid = bool(avoid) and self.contacts.has_geometry
+        if self.avoid or pinch:
+            self.contacts.prepare_rows()  # the compiled rows loaded now, not at a first frame
         self.master_pinch = MasterPinch(master, slave) if pinch and master is not None else None
         self.pinch = self.master_pinch is not None and self.master_pinch.active
         self.active = self.avoid or self.pinch

@@ -552,6 +552,7 @@ class SelfCollisionLimit(mink.Limit):
                 f"collision clearance and reuse must be >= 0, got {clearance!r}, {reuse!r}"
             )
         self.contacts = contacts
+        contacts.prepare_rows()  # the compiled rows loaded now, not at the first frame
         self.coupling = coupling
         self.gain = float(gain)
         self.clearance = float(clearance)

@@ -450,6 +450,12 @@ class ContactQuery:
         rows += n[:, 2:3] * difference[:, 2]
         return found.dist.copy(), rows
 
+    def prepare_rows(self) -> None:
+        """Load the compiled rows now (numba reads them from its cache: about 0.2 s in a
+        process's first query) rather than at the first :meth:`rows` call: a mapping's
+        first frame, a live loop's first tick, or each worker of a split recording."""
+        self._compiled_state()
+
     def _compiled_rows(self) -> tuple[FloatArray, FloatArray] | None:
         """:meth:`rows` (closest contact per pair, detected now) with the contacts read and
         the rows computed by compiled code (:mod:`retarget.model._contact_kernel`, the same

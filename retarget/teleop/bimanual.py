@@ -52,12 +52,13 @@ from typing import Any, TextIO
 from retarget.errors import TeleopError
 from retarget.teleop.loop import (
     STOPPED_SOURCE_FAILED,
+    Schedule,
     TeleopLoop,
     _Held,
     _is_terminal,
     enter_realtime,
     shorten_switch_interval,
-    sleep_until,
+    tick_on_schedule,
 )
 from retarget.teleop.sinks.base import Command
 from retarget.teleop.sinks.pair_base import SIDES, PairCommand, PairSink, SideSink
@@ -220,42 +221,36 @@ class BimanualLoop:
     def _tick_until_stopped(
         self, duration: float | None, max_steps: int | None, stop_when_finished: bool
     ) -> None:
-        stats = self.stats
-        start = time.perf_counter()
-        deadline = start
-        next_status = start + self.status_period
-        while True:
-            if self._stop.is_set():
-                stats.stopped_by = stats.stopped_by or "stop"
-                return
-            if max_steps is not None and stats.steps >= max_steps:
-                stats.stopped_by = "max_steps"
-                return
-            sleep_until(deadline, self.spin)
-            tick = time.perf_counter()
-            t = tick - start
-            if duration is not None and t >= duration:
-                stats.stopped_by = "duration"
-                return
-            self.step(tick, start)
-            done = time.perf_counter()
-            stats.compute.add(done - tick)
-            stats.steps += 1
-            stats.elapsed = tick - start
-            deadline += self.period
-            if done > deadline + self.period:
-                stats.overruns += int((done - deadline) / self.period)
-                deadline = done
-            reason = self._ended(stop_when_finished)
-            if reason:
-                stats.stopped_by = reason
-                return
-            if done >= next_status:
-                next_status = done + self.status_period
-                self._report_status(t)
+        """Tick both sides on schedule until a stop condition holds (``stopped_by``)."""
+        tick_on_schedule(
+            self.stats,
+            Schedule(self.period, self.spin, self.status_period, duration),
+            before=lambda: self._stop_reason(max_steps),
+            tick=self._tick_once,
+            after=lambda: self._ended(stop_when_finished),
+            report=self._report_status,
+        )
 
-    def _ended(self, stop_when_finished: bool) -> str:
-        """Why neither side can go on ("" while one can): every side's source finished
+    def _stop_reason(self, max_steps: int | None) -> str | None:
+        """A stop request (or the signal that made it) or ``max_steps`` reached; else None."""
+        if self._stop.is_set():
+            return self.stats.stopped_by or "stop"
+        if max_steps is not None and self.stats.steps >= max_steps:
+            return "max_steps"
+        return None
+
+    def _tick_once(self, tick: float, start: float) -> float:
+        """Both sides' tick scheduled at ``tick`` (counted); returns when it was done."""
+        self.step(tick, start)
+        done = time.perf_counter()
+        stats = self.stats
+        stats.compute.add(done - tick)
+        stats.steps += 1
+        stats.elapsed = tick - start
+        return done
+
+    def _ended(self, stop_when_finished: bool) -> str | None:
+        """Why neither side can go on (None while one can): every side's source finished
         (with ``stop_when_finished``), or is dead with its command at the safe pose."""
         finished = dead = 0
         for loop in self.sides.values():
@@ -264,7 +259,7 @@ class BimanualLoop:
             elif loop._supervision["source"].dead and loop.safety.at_safe_pose():
                 dead += 1
             else:
-                return ""
+                return None
         return "source finished" if finished == len(self.sides) else STOPPED_SOURCE_FAILED
 
     def _report_status(self, t: float) -> None:

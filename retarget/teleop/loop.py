@@ -66,7 +66,7 @@ import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, TextIO
+from typing import TYPE_CHECKING, Any, Protocol, TextIO
 
 import numpy as np
 from numpy.typing import NDArray
@@ -572,32 +572,23 @@ class TeleopLoop:
         self, duration: float | None, max_steps: int | None, stop_when_finished: bool
     ) -> None:
         """Tick on schedule until a stop condition holds; records it in ``stopped_by``."""
-        stats = self.stats
-        start = time.perf_counter()
-        deadline = start
-        next_status = start + self.status_period
-        while True:
-            reason = self._stop_reason(max_steps)
-            if reason is not None:
-                stats.stopped_by = reason
-                return
-            self._sleep_until(deadline)
-            tick = time.perf_counter()
-            t = tick - start
-            if duration is not None and t >= duration:
-                stats.stopped_by = "duration"
-                return
-            done = self._tick_once(tick, start)
-            deadline = self._next_deadline(deadline, done)
-            if stop_when_finished and self.source.finished:
-                stats.stopped_by = "source finished"
-                return
-            if self._supervision["source"].dead and self.safety.at_safe_pose():
-                stats.stopped_by = STOPPED_SOURCE_FAILED
-                return
-            if done >= next_status:
-                next_status = done + self.status_period
-                self._report_status(t)
+        tick_on_schedule(
+            self.stats,
+            Schedule(self.period, self.spin, self.status_period, duration),
+            before=lambda: self._stop_reason(max_steps),
+            tick=self._tick_once,
+            after=lambda: self._ended(stop_when_finished),
+            report=self._report_status,
+        )
+
+    def _ended(self, stop_when_finished: bool) -> str | None:
+        """Why the run stops after a tick (None: it goes on): the source finished (with
+        ``stop_when_finished``), or it is dead and the command has reached the safe pose."""
+        if stop_when_finished and self.source.finished:
+            return "source finished"
+        if self._supervision["source"].dead and self.safety.at_safe_pose():
+            return STOPPED_SOURCE_FAILED
+        return None
 
     def _stop_reason(self, max_steps: int | None) -> str | None:
         """Why the run stops before the next tick (None: it goes on): a stop request (or the
@@ -624,15 +615,6 @@ class TeleopLoop:
         stats.steps += 1
         stats.elapsed = tick - start
         return command, done
-
-    def _next_deadline(self, deadline: float, done: float) -> float:
-        """The next tick's deadline: one period on; a tick done more than a period after it
-        counts the missed periods as overruns and restarts the schedule from ``done``."""
-        deadline += self.period
-        if done > deadline + self.period:
-            self.stats.overruns += int((done - deadline) / self.period)
-            deadline = done
-        return deadline
 
     def _report_status(self, t: float) -> None:
         """Collect the sinks' warnings and refresh the status line (at loop time ``t``)."""
@@ -732,9 +714,6 @@ class TeleopLoop:
         """Switch this thread to SCHED_FIFO; returns how to switch back (None: unchanged)."""
         return enter_realtime(self.priority)
 
-    def _sleep_until(self, deadline: float) -> None:
-        sleep_until(deadline, self.spin)
-
     def _collect(self) -> None:
         s = self.stats
         counters = _counters(self.source, s.source)
@@ -790,6 +769,68 @@ def shorten_switch_interval(period: float) -> float:
     previous = sys.getswitchinterval()
     sys.setswitchinterval(min(previous, max(period / 4.0, MIN_SWITCH_INTERVAL_S)))
     return previous
+
+
+class ScheduledStats(Protocol):
+    """What :func:`tick_on_schedule` counts in a run's statistics."""
+
+    overruns: int
+    stopped_by: str
+
+
+@dataclass(frozen=True)
+class Schedule:
+    """A run's timing: ``period`` [s] between ticks, the last ``spin`` [s] before each tick
+    spun rather than slept, the status reported every ``status_period`` [s], and the run's
+    ``duration`` [s] (None: until stopped)."""
+
+    period: float
+    spin: float
+    status_period: float
+    duration: float | None
+
+
+def tick_on_schedule(
+    stats: ScheduledStats,
+    schedule: Schedule,
+    before: Callable[[], str | None],
+    tick: Callable[[float, float], float],
+    after: Callable[[], str | None],
+    report: Callable[[float], None],
+) -> None:
+    """Tick on ``schedule`` until a stop condition holds, recorded in ``stats.stopped_by``:
+    ``before`` each tick and ``after`` it give a reason to stop (None: go on), as does the
+    duration. ``tick(scheduled, start)`` (``perf_counter`` readings) runs one tick and
+    returns when it was done; a tick done more than a period after the next deadline counts
+    the missed periods as overruns and restarts the schedule from then. ``report(t)`` shows
+    the status at loop time ``t`` [s]. The one-hand and the two-hand loops share it."""
+    period = schedule.period
+    start = time.perf_counter()
+    deadline = start
+    next_status = start + schedule.status_period
+    while True:
+        reason = before()
+        if reason is not None:
+            stats.stopped_by = reason
+            return
+        sleep_until(deadline, schedule.spin)
+        now = time.perf_counter()
+        t = now - start
+        if schedule.duration is not None and t >= schedule.duration:
+            stats.stopped_by = "duration"
+            return
+        done = tick(now, start)
+        deadline += period
+        if done > deadline + period:
+            stats.overruns += int((done - deadline) / period)
+            deadline = done
+        reason = after()
+        if reason is not None:
+            stats.stopped_by = reason
+            return
+        if done >= next_status:
+            next_status = done + schedule.status_period
+            report(t)
 
 
 def sleep_until(deadline: float, spin: float) -> None:
