@@ -11,6 +11,8 @@ code in :meth:`retarget.model.contact.ContactQuery.rows`, so the rows are the sa
 
 from __future__ import annotations
 
+from typing import Any
+
 from numba import njit, types
 from numba.extending import intrinsic
 
@@ -20,26 +22,22 @@ _jac = types.ExternalFunction(
 )
 
 
-@intrinsic
-def _doubles(typingctx, address):  # pragma: no cover
-    """A ``double*`` at an integer address."""
-    pointer = types.CPointer(types.float64)
+def _pointer_to(element: Any) -> Any:
+    """An intrinsic turning an integer address into an ``element*``."""
+    pointer = types.CPointer(element)
 
-    def codegen(context, builder, signature, args):
-        return builder.inttoptr(args[0], context.get_value_type(pointer))
+    @intrinsic
+    def cast(typingctx, address):  # pragma: no cover
+        def codegen(context, builder, signature, args):
+            return builder.inttoptr(args[0], context.get_value_type(pointer))
 
-    return pointer(types.intp), codegen
+        return pointer(types.intp), codegen
+
+    return cast
 
 
-@intrinsic
-def _ints(typingctx, address):  # pragma: no cover
-    """An ``int*`` (32 bits) at an integer address."""
-    pointer = types.CPointer(types.int32)
-
-    def codegen(context, builder, signature, args):
-        return builder.inttoptr(args[0], context.get_value_type(pointer))
-
-    return pointer(types.intp), codegen
+_doubles = _pointer_to(types.float64)  # a double* at an integer address
+_ints = _pointer_to(types.int32)  # an int* (32 bits) at an integer address
 
 
 @njit(cache=True)
@@ -98,8 +96,8 @@ def contact_rows(  # pragma: no cover
             half = h * normal[c]
             point[0, c] = pos[c] - half
             point[1, c] = pos[c] + half
-        _jac(model, data, jac1_address, 0, p1_address, bodies[pairs[r, 0]])
-        _jac(model, data, jac2_address, 0, p2_address, bodies[pairs[r, 1]])
+        _jac(model, data, jac1_address, 0, p1_address, bodies[pairs[r, 0]])  # type: ignore[call-overload, unused-ignore]
+        _jac(model, data, jac2_address, 0, p2_address, bodies[pairs[r, 1]])  # type: ignore[call-overload, unused-ignore]
         n0, n1, n2 = normal[0], normal[1], normal[2]
         for v in range(nv):
             out_rows[r, v] = (

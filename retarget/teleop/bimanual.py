@@ -57,6 +57,7 @@ from retarget.teleop.loop import (
     _Held,
     _is_terminal,
     enter_realtime,
+    requested_stop,
     shorten_switch_interval,
     tick_on_schedule,
 )
@@ -225,19 +226,11 @@ class BimanualLoop:
         tick_on_schedule(
             self.stats,
             Schedule(self.period, self.spin, self.status_period, duration),
-            before=lambda: self._stop_reason(max_steps),
+            before=lambda: requested_stop(self._stop, self.stats, max_steps),
             tick=self._tick_once,
             after=lambda: self._ended(stop_when_finished),
             report=self._report_status,
         )
-
-    def _stop_reason(self, max_steps: int | None) -> str | None:
-        """A stop request (or the signal that made it) or ``max_steps`` reached; else None."""
-        if self._stop.is_set():
-            return self.stats.stopped_by or "stop"
-        if max_steps is not None and self.stats.steps >= max_steps:
-            return "max_steps"
-        return None
 
     def _tick_once(self, tick: float, start: float) -> float:
         """Both sides' tick scheduled at ``tick`` (counted); returns when it was done."""

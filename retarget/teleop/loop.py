@@ -575,7 +575,7 @@ class TeleopLoop:
         tick_on_schedule(
             self.stats,
             Schedule(self.period, self.spin, self.status_period, duration),
-            before=lambda: self._stop_reason(max_steps),
+            before=lambda: requested_stop(self._stop, self.stats, max_steps),
             tick=self._tick_once,
             after=lambda: self._ended(stop_when_finished),
             report=self._report_status,
@@ -588,15 +588,6 @@ class TeleopLoop:
             return "source finished"
         if self._supervision["source"].dead and self.safety.at_safe_pose():
             return STOPPED_SOURCE_FAILED
-        return None
-
-    def _stop_reason(self, max_steps: int | None) -> str | None:
-        """Why the run stops before the next tick (None: it goes on): a stop request (or the
-        signal that made it) or ``max_steps`` reached."""
-        if self._stop.is_set():
-            return self.stats.stopped_by or "stop"
-        if max_steps is not None and self.stats.steps >= max_steps:
-            return "max_steps"
         return None
 
     def _tick_once(self, tick: float, start: float) -> float:
@@ -772,10 +763,24 @@ def shorten_switch_interval(period: float) -> float:
 
 
 class ScheduledStats(Protocol):
-    """What :func:`tick_on_schedule` counts in a run's statistics."""
+    """What :func:`tick_on_schedule` counts in a run's statistics (and
+    :func:`requested_stop` reads)."""
 
+    steps: int
     overruns: int
     stopped_by: str
+
+
+def requested_stop(
+    stop: threading.Event, stats: ScheduledStats, max_steps: int | None
+) -> str | None:
+    """Why a run stops before its next tick (None: it goes on): a stop request (or the
+    signal that made it: ``stats.stopped_by``) or ``max_steps`` ticks reached."""
+    if stop.is_set():
+        return stats.stopped_by or "stop"
+    if max_steps is not None and stats.steps >= max_steps:
+        return "max_steps"
+    return None
 
 
 @dataclass(frozen=True)
