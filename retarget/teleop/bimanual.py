@@ -52,14 +52,12 @@ from typing import Any, TextIO
 from retarget.errors import TeleopError
 from retarget.teleop.loop import (
     STOPPED_SOURCE_FAILED,
-    Schedule,
     TeleopLoop,
     _Held,
     _is_terminal,
     enter_realtime,
-    requested_stop,
     shorten_switch_interval,
-    tick_on_schedule,
+    tick_until_stopped,
 )
 from retarget.teleop.sinks.base import Command
 from retarget.teleop.sinks.pair_base import SIDES, PairCommand, PairSink, SideSink
@@ -194,7 +192,7 @@ class BimanualLoop:
         held = _PairHeld()
         try:
             self._start(held, duration, max_steps, handle_signals)
-            self._tick_until_stopped(duration, max_steps, stop_when_finished)
+            tick_until_stopped(self, duration, max_steps, stop_when_finished)
         except BaseException:
             self._finish(held, failed=True)
             raise
@@ -218,19 +216,6 @@ class BimanualLoop:
         for side, loop in self.sides.items():
             held.sides[side] = _Held()
             loop._start(held.sides[side], None, None, False, clock)
-
-    def _tick_until_stopped(
-        self, duration: float | None, max_steps: int | None, stop_when_finished: bool
-    ) -> None:
-        """Tick both sides on schedule until a stop condition holds (``stopped_by``)."""
-        tick_on_schedule(
-            self.stats,
-            Schedule(self.period, self.spin, self.status_period, duration),
-            before=lambda: requested_stop(self._stop, self.stats, max_steps),
-            tick=self._tick_once,
-            after=lambda: self._ended(stop_when_finished),
-            report=self._report_status,
-        )
 
     def _tick_once(self, tick: float, start: float) -> float:
         """Both sides' tick scheduled at ``tick`` (counted); returns when it was done."""

@@ -521,7 +521,7 @@ class TeleopLoop:
         ``duration`` [s] and ``max_steps`` (None: no limit) end the run; ``handle_signals``:
         SIGINT / SIGTERM stop it (main thread only); ``stop_when_finished``: stop when the
         source is finished. Three steps: :meth:`_start` (checks, signals, real-time, open the
-        sources), :meth:`_tick_until_stopped`, :meth:`_finish` (restore, close the sources,
+        sources), :func:`tick_until_stopped`, :meth:`_finish` (restore, close the sources,
         close the sinks). If it fails before its first tick (a bad ``duration``, a source that
         cannot open, no real-time permission), the sinks are discarded
         (:meth:`~retarget.teleop.sinks.base.Sink.discard`) instead of closed: no partial
@@ -529,7 +529,7 @@ class TeleopLoop:
         held = _Held()
         try:
             self._start(held, duration, max_steps, handle_signals)
-            self._tick_until_stopped(duration, max_steps, stop_when_finished)
+            tick_until_stopped(self, duration, max_steps, stop_when_finished)
         except BaseException:
             self._finish(held, failed=True)
             raise
@@ -567,19 +567,6 @@ class TeleopLoop:
             if src is not None:
                 src.open(self.wall())
                 held.opened.append(src)
-
-    def _tick_until_stopped(
-        self, duration: float | None, max_steps: int | None, stop_when_finished: bool
-    ) -> None:
-        """Tick on schedule until a stop condition holds; records it in ``stopped_by``."""
-        tick_on_schedule(
-            self.stats,
-            Schedule(self.period, self.spin, self.status_period, duration),
-            before=lambda: requested_stop(self._stop, self.stats, max_steps),
-            tick=self._tick_once,
-            after=lambda: self._ended(stop_when_finished),
-            report=self._report_status,
-        )
 
     def _ended(self, stop_when_finished: bool) -> str | None:
         """Why the run stops after a tick (None: it goes on): the source finished (with
@@ -793,6 +780,40 @@ class Schedule:
     spin: float
     status_period: float
     duration: float | None
+
+
+class ScheduledLoop(Protocol):
+    """A loop :func:`tick_until_stopped` runs (the one-hand and the two-hand loop)."""
+
+    period: float
+    spin: float
+    status_period: float
+    _stop: threading.Event
+
+    @property
+    def stats(self) -> ScheduledStats: ...
+
+    def _tick_once(self, tick: float, start: float) -> float: ...
+
+    def _ended(self, stop_when_finished: bool) -> str | None: ...
+
+    def _report_status(self, t: float) -> None: ...
+
+
+def tick_until_stopped(
+    loop: ScheduledLoop, duration: float | None, max_steps: int | None, stop_when_finished: bool
+) -> None:
+    """Tick ``loop`` on schedule until a stop condition holds (recorded in its statistics'
+    ``stopped_by``): a stop request or ``max_steps`` before a tick, the ``duration`` [s],
+    or after a tick the loop's own reason (``_ended``)."""
+    tick_on_schedule(
+        loop.stats,
+        Schedule(loop.period, loop.spin, loop.status_period, duration),
+        before=lambda: requested_stop(loop._stop, loop.stats, max_steps),
+        tick=loop._tick_once,
+        after=lambda: loop._ended(stop_when_finished),
+        report=loop._report_status,
+    )
 
 
 def tick_on_schedule(
