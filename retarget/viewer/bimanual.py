@@ -10,7 +10,6 @@ both fit.
 
 from __future__ import annotations
 
-import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
@@ -30,8 +29,8 @@ from retarget.viewer.html import (
     legend_html,
 )
 from retarget.viewer.pair_viewer import ROOT, Layout, PairViewer
-from retarget.viewer.playback import loop_schedule, playback_times
-from retarget.viewer.server import MeshcatServer
+from retarget.viewer.playback import play_on_schedule, playback_times
+from retarget.viewer.server import MeshcatServer, ServedViewer
 
 if TYPE_CHECKING:
     from retarget.model.hand import Hand
@@ -82,7 +81,7 @@ def _as_frame(frame: SideFrame | Sequence[Any], side: str) -> SideFrame:
     return SideFrame(*items)
 
 
-class BimanualViewer:
+class BimanualViewer(ServedViewer):
     """The left and the right pair of a bimanual session side by side in one meshcat window;
     call :meth:`update` once per frame with each side's joint values.
 
@@ -197,41 +196,13 @@ class BimanualViewer:
         }
         count = _common_length(arrays)
         stamps = playback_times(count, times, rate_hz)
-        schedule = loop_schedule(stamps, loops)
-        shown = 0
-        start = time.monotonic()
-        current = next(schedule, None)
-        while current is not None:
-            k, offset = current
-            if duration is not None and offset >= duration:
-                break
-            upcoming = next(schedule, None)
-            now = time.monotonic() - start
-            if upcoming is not None and upcoming[1] <= now:
-                current = upcoming
-                continue
-            if offset > now:
-                time.sleep(offset - now)
+
+        def show(k: int) -> None:
             self.update(*(tuple(None if a is None else a[k] for a in arrays[s]) for s in SIDES))
-            shown += 1
-            current = upcoming
+
+        shown = play_on_schedule(stamps, loops, duration, show)
         self.flush()
         return shown
-
-    def close(self) -> None:
-        """Close the connection and stop the server this viewer started."""
-        close = getattr(self.window, "close", None)
-        if callable(close) and self.server is not None:
-            close()
-        if self.server is not None:
-            self.server.close()
-            self.server = None
-
-    def __enter__(self) -> BimanualViewer:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
 
     def __repr__(self) -> str:
         names = ", ".join(f"{s}: {v.master.name} -> {v.slave.name}" for s, v in self.pairs.items())

@@ -41,7 +41,7 @@ from retarget.model.descriptor import Mount
 from retarget.model.subspace import AXES, limit_extremes
 from retarget.transforms import rotation_z, rpy_matrix, transform, translation
 from retarget.viewer.html import SceneRecorder
-from retarget.viewer.playback import loop_schedule, playback_times
+from retarget.viewer.playback import play_on_schedule, playback_times
 from retarget.viewer.scene import (
     ARM_COLOR,
     BONE_COLOR,
@@ -52,7 +52,7 @@ from retarget.viewer.scene import (
     HandVisual,
     rgb_int,
 )
-from retarget.viewer.server import MeshcatServer
+from retarget.viewer.server import MeshcatServer, ServedViewer
 
 if TYPE_CHECKING:
     from retarget.model.hand import Hand
@@ -175,7 +175,7 @@ class Layout:
         return cls(spacing=0.5, lift=-0.08, camera=(0.80, 0.28, 0.22))
 
 
-class PairViewer:
+class PairViewer(ServedViewer):
     """Master and slave hands side by side in meshcat; call :meth:`update` once per frame.
 
     ``window``: where meshcat commands go: a :class:`~retarget.viewer.server.ZmqWindow` of a
@@ -825,48 +825,20 @@ class PairViewer:
         qa = None if q_arm is None else np.atleast_2d(np.asarray(q_arm, dtype=float))
         kp = None if keypoints is None else np.asarray(keypoints, dtype=float).reshape(-1, 21, 3)
         stamps = playback_times(len(qm), times, rate_hz)
-        schedule = loop_schedule(stamps, loops)
-        shown = 0
-        start = time.monotonic()
-        current = next(schedule, None)
-        while current is not None:
-            k, offset = current
-            if duration is not None and offset >= duration:
-                break
-            upcoming = next(schedule, None)
-            now = time.monotonic() - start
-            if upcoming is not None and upcoming[1] <= now:
-                current = upcoming  # late: drop this frame to keep the timing
-                continue
-            if offset > now:
-                time.sleep(offset - now)
+
+        def show(k: int) -> None:
             self.update(
                 qm[k],
                 qs[k],
                 None if qa is None else qa[k],
                 keypoints=None if kp is None else kp[k],
             )
-            shown += 1
-            current = upcoming
+
+        shown = play_on_schedule(stamps, loops, duration, show)
         self.flush()
         return shown
 
     # ------------------------------------------------------------------ teardown
-    def close(self) -> None:
-        """Close the connection and stop the server this viewer started."""
-        close = getattr(self.window, "close", None)
-        if callable(close) and self.server is not None:
-            close()
-        if self.server is not None:
-            self.server.close()
-            self.server = None
-
-    def __enter__(self) -> PairViewer:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
-
     def __repr__(self) -> str:
         where = self.url or "in memory"
         return f"PairViewer({self.master.name!r} -> {self.slave.name!r}, {where})"

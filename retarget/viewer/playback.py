@@ -1,8 +1,10 @@
-"""Playback timing of a recording in the viewer: frame times and the looping schedule."""
+"""Playback timing of a recording in the viewer: frame times, the looping schedule, and
+showing frames on it in real time."""
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+import time
+from collections.abc import Callable, Iterator
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -27,3 +29,34 @@ def loop_schedule(stamps: FloatArray, loops: int | None) -> Iterator[tuple[int, 
         for k, stamp in enumerate(stamps):
             yield k, repetition * period + float(stamp)
         repetition += 1
+
+
+def play_on_schedule(
+    stamps: FloatArray,
+    loops: int | None,
+    duration: float | None,
+    show: Callable[[int], object],
+) -> int:
+    """Call ``show(k)`` for each frame ``k`` at its time on :func:`loop_schedule` (real time,
+    from now), until the schedule or ``duration`` [s] ends. A frame whose successor is
+    already due is skipped, so a slow ``show`` never stretches the recording's timing.
+    Returns the number of frames shown."""
+    schedule = loop_schedule(stamps, loops)
+    shown = 0
+    start = time.monotonic()
+    current = next(schedule, None)
+    while current is not None:
+        k, offset = current
+        if duration is not None and offset >= duration:
+            break
+        upcoming = next(schedule, None)
+        now = time.monotonic() - start
+        if upcoming is not None and upcoming[1] <= now:
+            current = upcoming  # late: drop this frame to keep the timing
+            continue
+        if offset > now:
+            time.sleep(offset - now)
+        show(k)
+        shown += 1
+        current = upcoming
+    return shown

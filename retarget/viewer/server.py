@@ -24,7 +24,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
-from typing import IO, Any
+from typing import IO, Any, Self
 
 import tornado.ioloop
 import tornado.web
@@ -245,6 +245,29 @@ class MeshcatServer:
 
 
 # ---------------------------------------------------------------------------- child process
+class ServedViewer:
+    """What a viewer that may own a meshcat server (``server``, started for it) and a
+    ``window`` (its connection) does on closing; a context manager that closes on exit."""
+
+    window: Any
+    server: MeshcatServer | None
+
+    def close(self) -> None:
+        """Close the connection and stop the server this viewer started."""
+        close = getattr(self.window, "close", None)
+        if callable(close) and self.server is not None:
+            close()
+        if self.server is not None:
+            self.server.close()
+            self.server = None
+
+    def __enter__(self) -> Self:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
 def _serve(host: str, port: int | None, parent_pid: int | None) -> int:
     class BoundApplication(tornado.web.Application):
         """meshcat's web application, listening on ``host`` only."""
