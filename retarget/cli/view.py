@@ -347,22 +347,11 @@ def play_live_bimanual(
 def run_view(args: argparse.Namespace) -> int:
     """Check the input, start the server, play."""
     _check_args(args)
-    if _bimanual(args):
-        both = _prepare_bimanual(args)
-        print(describe_bimanual(both))
-        return play_live_bimanual(
-            both,
-            args.host,
-            args.port,
-            args.duration,
-            args.loops,
-            args.open,
-            speed=args.speed,
-            show_contacts=args.show_contacts,
-        )
-    frames = _prepare(args)
-    print(describe(frames))
-    return play_live(
+    bimanual = _bimanual(args)
+    frames: Any = _prepare_bimanual(args) if bimanual else _prepare(args)
+    print(describe_bimanual(frames) if bimanual else describe(frames))
+    play = play_live_bimanual if bimanual else play_live
+    return play(
         frames,
         args.host,
         args.port,
