@@ -482,7 +482,17 @@ class ContactQuery:
             self._compiled_tried = True
             kernel = native.compiled("retarget.model._contact_kernel", "contact_rows")
             if kernel is not None:
-                self._compiled = self._compiled_buffers(kernel)
+                buffers = self._compiled_buffers(kernel)
+                model, data = self.model, self.data
+                # numba loads (or compiles) the function now for the views the binding gives:
+                # strided (several contacts) and contiguous (one); +inf: none is read further
+                views = (np.full((2, 2), np.inf)[:, 0], np.full(1, np.inf))
+                try:
+                    for view in views:
+                        kernel(int(model._address), int(data._address), view, 0, 0, 0, *buffers[1])
+                except Exception:  # numba cannot compile it here: the Python code runs
+                    return None
+                self._compiled = buffers
         return self._compiled
 
     def _compiled_buffers(self, kernel: Callable[..., int]) -> _CompiledRows:

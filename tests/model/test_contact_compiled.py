@@ -78,3 +78,36 @@ def test_without_compiled_code_the_python_rows_run(monkeypatch: pytest.MonkeyPat
     dist, rows = contacts.rows()
     assert contacts._compiled is None
     assert rows.shape == (dist.size, contacts.model.nv)
+
+
+def test_the_views_the_binding_gives_are_compiled_when_prepared() -> None:
+    """prepare_rows loads the function for strided (several contacts) and contiguous (one
+    contact) views: no frame later makes numba compile another."""
+    contacts = HandContacts(retarget.load_hand("allegro"), margin=0.005)
+    contacts.prepare_rows()
+    assert contacts._compiled is not None
+    kernel = contacts._compiled[0]
+    prepared = len(kernel.signatures)  # type: ignore[attr-defined]
+    seen = set()
+    for qpos in _configurations(contacts.model, 300, seed=1):
+        contacts.update_qpos(qpos, jacobians=True)
+        contacts.rows()
+        seen.add(min(int(contacts.data.ncon), 2))
+    assert seen == {0, 1, 2}  # no contact, one, several
+    assert len(kernel.signatures) == prepared  # type: ignore[attr-defined]
+
+
+def test_a_function_numba_cannot_compile_means_the_python_rows(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    def broken(*args: object) -> int:
+        raise RuntimeError("numba TypingError stand-in")
+
+    monkeypatch.setattr(native, "compiled", lambda module, name: broken)
+    contacts = HandContacts(retarget.load_hand("allegro"), margin=0.005)
+    contacts.update_qpos(_configurations(contacts.model, 1, seed=3)[0], jacobians=True)
+    dist, rows = contacts.rows()
+    assert contacts._compiled is None
+    expected = _python_rows(contacts)
+    np.testing.assert_array_equal(dist, expected[0])
+    np.testing.assert_array_equal(rows, expected[1])
