@@ -147,19 +147,7 @@ class BimanualViewer(ServedViewer):
     ) -> BimanualViewer:
         """Start a meshcat server and a viewer drawing into it (see
         :meth:`PairViewer.serve <retarget.viewer.pair_viewer.PairViewer.serve>`)."""
-        server = MeshcatServer(host=host, port=port)
-        try:
-            viewer = cls(left, right, window=server.window(), **options)
-        except BaseException:
-            server.close()
-            raise
-        viewer.server = server
-        return viewer
-
-    @property
-    def url(self) -> str | None:
-        """The browser URL of the live view (None in memory)."""
-        return getattr(self.window, "web_url", None)
+        return cls._served(host, port, left, right, **options)
 
     def update(
         self,

@@ -272,19 +272,7 @@ class PairViewer(ServedViewer):
     ) -> PairViewer:
         """Start a meshcat server on ``host:port`` and a viewer drawing into it; the browser
         URL is :attr:`url`. :meth:`close` stops the server."""
-        server = MeshcatServer(host=host, port=port)
-        try:
-            viewer = cls(master, slave, window=server.window(), **options)
-        except BaseException:
-            server.close()
-            raise
-        viewer.server = server
-        return viewer
-
-    @property
-    def url(self) -> str | None:
-        """The browser URL of the live view (None for an in-memory scene)."""
-        return getattr(self.window, "web_url", None)
+        return cls._served(host, port, master, slave, **options)
 
     @property
     def skipped(self) -> dict[str, tuple[str, ...]]:

@@ -24,7 +24,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
-from typing import IO, Any, Self
+from typing import IO, Any, Self, cast
 
 import tornado.ioloop
 import tornado.web
@@ -251,6 +251,24 @@ class ServedViewer:
 
     window: Any
     server: MeshcatServer | None
+
+    @classmethod
+    def _served(cls, host: str, port: int | None, *args: Any, **options: Any) -> Self:
+        """A viewer (``cls(*args, window=..., **options)``) drawing into a meshcat server
+        started for it on ``host:port`` (stopped again when the viewer cannot be built)."""
+        server = MeshcatServer(host=host, port=port)
+        try:
+            viewer: Self = cast(Any, cls)(*args, window=server.window(), **options)
+        except BaseException:
+            server.close()
+            raise
+        viewer.server = server
+        return viewer
+
+    @property
+    def url(self) -> str | None:
+        """The browser URL of the live view (None for an in-memory scene)."""
+        return getattr(self.window, "web_url", None)
 
     def close(self) -> None:
         """Close the connection and stop the server this viewer started."""
