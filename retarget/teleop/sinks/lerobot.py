@@ -103,7 +103,37 @@ def _export_staged(
     return len(episode)
 
 
-class LeRobotSink(Sink):
+class _StagedDataset:
+    """What both LeRobot sinks do around their staging bag (``bag``): export it on closing
+    (``_episode`` reads it back), drop it when the run failed before it began, pass its
+    warnings on."""
+
+    output: Path
+    staging: Path
+    task: str
+    repo_id: str
+    bag: Any
+    frames: int
+
+    def _episode(self) -> Any:
+        raise NotImplementedError
+
+    def close(self, stats: dict[str, Any] | None = None) -> None:
+        """Close the bag, export it through lerobot, delete the bag."""
+        self.bag.close(stats)
+        self.frames = _export_staged(
+            self.staging, self.output, self._episode, self.repo_id, self.task
+        )
+
+    def discard(self) -> None:
+        """The run failed before it began: no bag, no dataset."""
+        self.bag.discard()
+
+    def take_warnings(self) -> list[str]:
+        return list(self.bag.take_warnings())
+
+
+class LeRobotSink(_StagedDataset, Sink):
     """One hand's session as a LeRobot dataset in the new folder ``output`` (module
     docstring). ``joint_names`` / ``master_names`` / ``arm_names``: the slave's, master's and
     arm's joints (``action`` names the arm's first); ``arm``: the follower, for the bag's
@@ -141,23 +171,11 @@ class LeRobotSink(Sink):
     def send(self, command: Command) -> None:
         self.bag.send(command)
 
-    def close(self, stats: dict[str, Any] | None = None) -> None:
-        """Close the bag, export it through lerobot, delete the bag."""
-        self.bag.close(stats)
-        self.frames = _export_staged(
-            self.staging, self.output, lambda: episode_from_session(read_session(self.staging)),
-            self.repo_id, self.task,
-        )  # fmt: skip
-
-    def discard(self) -> None:
-        """The run failed before it began: no bag, no dataset."""
-        self.bag.discard()
-
-    def take_warnings(self) -> list[str]:
-        return self.bag.take_warnings()
+    def _episode(self) -> Any:
+        return episode_from_session(read_session(self.staging))
 
 
-class PairLeRobotSink(PairSink):
+class PairLeRobotSink(_StagedDataset, PairSink):
     """Both hands' session as one LeRobot dataset (each feature left then right, names
     prefixed ``left/`` and ``right/``: :func:`retarget.io.lerobot.episode_from_pair`).
     ``sides``: the two-hand loop's sides."""
@@ -181,17 +199,5 @@ class PairLeRobotSink(PairSink):
     def send(self, pair: PairCommand) -> None:
         self.bag.send(pair)
 
-    def close(self, stats: dict[str, Any] | None = None) -> None:
-        """Close the bag, export it through lerobot, delete the bag."""
-        self.bag.close(stats)
-        self.frames = _export_staged(
-            self.staging, self.output, lambda: episode_from_pair(read_pair_session(self.staging)),
-            self.repo_id, self.task,
-        )  # fmt: skip
-
-    def discard(self) -> None:
-        """The run failed before it began: no bag, no dataset."""
-        self.bag.discard()
-
-    def take_warnings(self) -> list[str]:
-        return self.bag.take_warnings()
+    def _episode(self) -> Any:
+        return episode_from_pair(read_pair_session(self.staging))
