@@ -184,7 +184,7 @@ def lean_iterate(  # pragma: no cover
     cost squared, tolerance, step tolerance, stall, rise, backtrack 1, backtrack 2, scale]
     in, and on return [10] the regularisation's scale, [11] the frame's largest error; [12]
     the collision limit's reuse distance and [13] 1 to watch it (``at`` in ``work``: the
-    qpos of its last detection, which found no pair near): a step starting farther than
+    qpos of its last detection): a step starting farther than
     ``reuse`` from ``at`` (where the limit would detect again) hands the frame back;
     ``ints``: [status, iterations, backtracked, box steps] out, [4] stall steps in. On
     :data:`FALLBACK` nothing is committed; ``start`` in ``work`` holds the frame's starting

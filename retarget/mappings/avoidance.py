@@ -11,7 +11,8 @@ sequential QP steps (daqp),
 with each distance ``d_i`` and the pinch gap linearised by their MuJoCo distance Jacobians
 (:meth:`retarget.model.contact.HandContacts.rows`; pairs farther than :data:`DETECTION_M`
 apart are left out). A pose that is already clear (no pair closer than :data:`CLEARANCE_M`
-and no pinch) is returned as it is, after one collision query. Otherwise the steps start from
+and no pinch) is returned as it is, after one collision query (during a release, below: the
+pose it pulls toward). Otherwise the steps start from
 the previous frame's result (a warm start: the pose stays on the side of the contact it came
 from, so the output is continuous from frame to frame) or, for the first frame after a
 reset, from ``q0`` itself. When a contact lets go (a thumb sweeping past the finger it

@@ -63,7 +63,6 @@ from retarget.model.hand import Hand
 from retarget.model.kinematics import HandKinematics
 from retarget.model.twin import mujoco_twin
 
-DEFAULT_SCALE = fingertip_pairs.DEFAULT_SCALE
 DEFAULT_FADE = 0.02  # [m]: fingertip error at which the posture pull is full (no huber_delta)
 _LIMIT_SLACK = 1e-6  # [rad or m]: limit overshoot of the QP solution that is not a clamp
 #: link pairs closer than this [m] become rows of the self-collision limit
@@ -255,24 +254,17 @@ class FingertipIK:
         self.iterations = 0
         #: steps that raised the fingertip error and were shortened or undone (:meth:`_backtrack`)
         self.backtracked = 0
-        # the lean loop (:meth:`_iterate_lean`): no coupling and no collision limit
-        self._lean = self._direct._lean and self.collision is None and not coupling.followers.size
-        self._lean = self._lean and not coupling.frozen.size
+        # the lean loop (:meth:`_iterate_lean`): ``DirectQP`` lean (no follower or frozen
+        # joint either: they fold the Jacobian), no collision limit
+        self._lean = self._direct._lean and self.collision is None
         #: the lean loop with the self-collision limit's rows (the Python loop, daqp on the
         #: steps with rows): as :attr:`_lean` but with the limit
-        self._lean_limited = bool(
-            self.collision is not None
-            and self._direct._lean
-            and not coupling.followers.size
-            and not coupling.frozen.size
-        )
+        self._lean_limited = self._direct._lean and self.collision is not None
         lean_any = self._lean or self._lean_limited
         self._lean_state = self._lean_buffers(model, data, box) if lean_any else ()
         #: the lean loop compiled (:mod:`retarget.mappings.ik_compiled`: numba installed), or None
         self._compiled = self._compiled_buffers(model, data, box) if lean_any else None
         self._data_qpos = data.qpos
-        self._gain_key = 0
-        self._gain_world = np.eye(3)
         #: actuated joints are the twin's qpos as they are, within the hand's limits
         self._plain = bool(
             np.array_equal(self._actuated, np.arange(model.nq))
@@ -551,14 +543,11 @@ class FingertipIK:
         self._targets += self._p_world_palm
         return self._solve_targets()
 
-    def solve_mapped(self, points: FloatArray, gain_T: FloatArray) -> tuple[FloatArray, float]:
+    def solve_mapped(self, points: FloatArray, gain_world: FloatArray) -> tuple[FloatArray, float]:
         """:meth:`solve_checked` of the palm-frame targets ``points @ gain_T`` (``points``
-        (k, 3) finite floats, ``gain_T`` (3, 3)), the two products taken as one."""
-        key = id(gain_T)
-        if self._gain_key != key:  # gain_T @ R_palm_world, kept for the caller's gain
-            self._gain_world = gain_T @ self._R_palm_world
-            self._gain_key = key
-        np.matmul(points, self._gain_world, out=self._targets)
+        (k, 3) finite floats), the two products taken as one: ``gain_world`` is
+        ``gain_T @ R_palm_world`` (3, 3)."""
+        np.matmul(points, gain_world, out=self._targets)
         self._targets += self._p_world_palm
         return self._solve_targets()
 
@@ -639,8 +628,6 @@ class FingertipIK:
         """One QP step at the current configuration, or None when the QP has no solution;
         the fingertip task's distances are those before the step."""
         configuration = self._mink_configuration
-        if self.qp == "direct":
-            return self._direct.step(configuration)
         self.task.compute_error(configuration)
         self.regularization.fade(self.task.distances.tolist())
         try:
@@ -713,9 +700,9 @@ class FingertipIK:
         augmented error so ``c`` is one product. With the self-collision limit
         (:attr:`_lean_limited`) every step takes the limit's rows as ``DirectQP._lean_step``
         does (daqp on a step with pairs near, ``c = J^T e`` then ``+ g`` in its rounding): the
-        steps of the per-step path bit for bit. Without the limit and with numba the compiled
-        form of this loop runs instead (:meth:`_iterate_compiled`, the same steps bit for
-        bit)."""
+        steps of the per-step path bit for bit. With numba the compiled form of this loop
+        runs instead, with or without the limit (:meth:`_iterate_compiled`, the same steps
+        bit for bit); this loop takes the frames it hands back."""
         collision = self.collision
         if self._compiled is not None:
             done = self._iterate_compiled(limit, collision is not None)
@@ -1148,24 +1135,25 @@ class FingertipMapping(Mapping):
             return MappingResult(
                 q=q1[None] if batch else q1, clamped=0, clamped_frames=0, residual=np.array([res])
             )
+        ik = self.ik
         if self._pinch is None:
-            q1, res = self.ik.solve_mapped(tips, self._gain_T)
+            q1, res = ik.solve_mapped(tips, self._gain_world)
+            if not ik._permuted:  # the twin's joint ranges are not the hand's limits
+                q1 = np.minimum(np.maximum(q1, self.slave.lower), self.slave.upper)
         else:
             goal = tips @ self._gain_T
             pinched = goal
             weight, finger = self._frame_pinch(tips)
             if weight > 0:
                 pinched = self.pinched_target(goal, weight, finger)
-            q1, res = self.ik.solve_checked(pinched)
+            q1, res = ik.solve_checked(pinched)
+            if not ik._permuted:
+                q1 = np.minimum(np.maximum(q1, self.slave.lower), self.slave.upper)
             if pinched is not goal:  # the residual is to the unpinched targets
-                if self.ik._permuted:  # q1 is the IK's pose, within the hand's limits
-                    res = self.ik.tip_distance(goal)
+                if ik._permuted:  # q1 is the IK's pose, within the hand's limits
+                    res = ik.tip_distance(goal)
                 else:
-                    q1 = np.minimum(np.maximum(q1, self.slave.lower), self.slave.upper)
                     res = float(self._tip_errors(q1[None], goal[None])[0])
-        if not self.ik._plain:
-            # the IK's configuration is clipped to the twin's joint ranges, the hand's limits
-            q1 = np.minimum(np.maximum(q1, self.slave.lower), self.slave.upper)
         if batch:
             q1 = q1[None]
         return MappingResult(q=q1, clamped=0, clamped_frames=0, residual=np.array([res]))

@@ -51,13 +51,13 @@ from retarget.model.analysis import HandAnalysis, analyse_source
 from retarget.model.descriptor import HUMAN_FINGERS
 from retarget.model.hand import Hand
 from retarget.model.kinematics import HandKinematics
+from retarget.model.mirror import S as MIRROR_XZ
 from retarget.transforms import rpy_matrix
 
 FloatArray = NDArray[np.float64]
 
 #: the paper's human -> robot fingertip scale, for a robot without ``[fingertip] scale``
 DEFAULT_SCALE = 1.5
-MIRROR = np.diag([1.0, -1.0, 1.0])  # palm y axis flipped: a left hand's frame from a right's
 _SAME_TIPS_M = 1e-9  # [m]: fingertips this close (or mirrored) are the same kinematics
 _RANK = {finger: k for k, finger in enumerate(HUMAN_FINGERS)}
 
@@ -260,7 +260,7 @@ def pair_rotation(
 ) -> FloatArray:
     """Master palm frame -> slave palm frame (3, 3): ``R_S D R_M^T`` (see the module
     docstring), or ``rotation_rpy`` [rad] given for the pair, times ``D``."""
-    mirror = MIRROR if mirrored(master, slave) else np.eye(3)
+    mirror = MIRROR_XZ if mirrored(master, slave) else np.eye(3)
     if rotation_rpy is not None:
         return np.asarray(rpy_matrix(np.asarray(rotation_rpy, dtype=float))) @ mirror
     rotation = _rotation(slave) @ mirror @ _rotation(master).T
@@ -279,7 +279,7 @@ def identity_order(
         return None
     if set(pairs) != set(slave.fingertip_frames):
         return None
-    mirror = MIRROR if mirrored(master, slave) else np.eye(3)
+    mirror = MIRROR_XZ if mirrored(master, slave) else np.eye(3)
     if not np.array_equal(gain, mirror):
         return None
     order = np.array([master.joint_names.index(j) for j in slave.joint_names], dtype=int)

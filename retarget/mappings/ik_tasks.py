@@ -590,18 +590,9 @@ class SelfCollisionLimit(mink.Limit):
         since the last) and the watched pairs' distances carried to ``configuration``
         (``d + A (q - at)``, as :meth:`rows` computes them) are ``carried`` [m]: the same
         state and result without computing them again."""
-        A = self._A
         dist = carried.copy() if self._dist.size else self._dist
-        self.distances = dist
-        self.last_qpos[:] = configuration.data.qpos
-        if not dist.size:
-            self.last = (A, dist)
-            return math.inf
-        bound = np.subtract(dist, self.clearance)
-        bound *= -self.gain
-        np.minimum(bound, 0.0, out=bound)
-        self.last = (A, bound)
-        return float(dist.min())
+        self._keep(self._A, dist, configuration.data.qpos)
+        return float(dist.min()) if dist.size else math.inf
 
     def rows(self, configuration: mink.Configuration) -> tuple[FloatArray, FloatArray]:
         """(A (k, nv), lower (k,)) at the current configuration: ``A dq >= lower`` is the
@@ -621,6 +612,13 @@ class SelfCollisionLimit(mink.Limit):
             A = raw @ self.coupling.fold if self._folded and dist.size else raw
             self._at, self._dist, self._A = qpos.copy(), dist, A
             self.detections += 1
+        return self._keep(A, dist, qpos)
+
+    def _keep(
+        self, A: FloatArray, dist: FloatArray, qpos: FloatArray
+    ) -> tuple[FloatArray, FloatArray]:
+        """Keep the rows ``A`` and distances ``dist`` at ``qpos`` as the limit's state
+        (:attr:`distances`, :attr:`last`, :attr:`last_qpos`); returns ``(A, lower)``."""
         self.distances = dist
         self.last_qpos[:] = qpos
         if not dist.size:
@@ -709,7 +707,9 @@ class DirectQP:
     ) -> FloatArray | None:
         """:meth:`step` with the task's error and ``distances`` [m] current, for the common
         case (see ``_lean`` in ``__init__``): the same H, c and bounds in fewer array calls
-        (the LM term from the distances, ``|e|^2 = sum d_i^2``)."""
+        (the LM term from the distances, ``|e|^2 = sum d_i^2``). Mappings take
+        ``FingertipIK._iterate_lean`` (or its compiled form) for this case; this per-step
+        form is the reference they are tested against, bit for bit."""
         task, reg, limit = self.task, self.regularization, self.limit
         J = task.compute_jacobian(configuration)
         reg.fade(distances)
@@ -833,8 +833,4 @@ class DirectQP:
             if mujoco.mju_boxQP(x, self._box_scratch, self._box_index, H, c, lower, upper) >= 0:
                 self.box_steps += 1
                 return x
-        self.daqp_steps += 1
-        solution, _, exitflag, _ = daqp.solve(H, c, A, upper, lower, sense)
-        if exitflag <= 0:
-            return None
-        return np.asarray(solution)
+        return self._daqp(A, upper, lower, sense)

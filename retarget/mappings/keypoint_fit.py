@@ -75,6 +75,7 @@ from retarget.mappings.keypoints import KEYPOINT_NAMES
 from retarget.mappings.options import resolve_options
 from retarget.model.hand import Hand
 from retarget.model.kinematics import HandKinematics
+from retarget.model.mirror import S as _MIRROR
 
 FloatArray = NDArray[np.float64]
 
@@ -110,7 +111,6 @@ WRIST_JOINTS = ("wrist_pitch", "wrist_yaw")
 #: keypoint indices of each finger's MCP, PIP, DIP and tip
 FINGER_POINTS = ((5, 6, 7, 8), (9, 10, 11, 12), (13, 14, 15, 16), (17, 18, 19, 20))
 THUMB_POINTS = (1, 2, 3, 4)
-_MIRROR = np.diag([1.0, -1.0, 1.0])
 _ALIGNED = 0.999  # |cos| above which two model axes count as parallel
 _PROXIMAL = 0.3  # below this share of its length across the palm, the proximal bone alone
 #                  no longer tells the abduction: the distal bones count in, more as it shrinks

@@ -247,8 +247,7 @@ def _serial(m: Mapping, kind: str, work: FloatArray, bar: ProgressBar, why: str)
     m.reset()
     frames = work.shape[0]
     piece = max(piece_frames(m), SERIAL_PIECE_FRAMES)  # a bar step every 0.1-0.3 s
-    if frames <= piece or (m.method in IN_PROCESS_METHODS and not stateful(m)):
-        # subspace and joint: one call (their results' memory is reused; no copy)
+    if frames <= piece:
         r = _call(m, kind, work)
         bar.update(frames)
         return ParallelResult(r.q, r.clamped, r.clamped_frames, r.residual, jobs=1, why=why)

@@ -8,8 +8,7 @@ same size writes into memory that is already mapped: the caller still gets a new
 call, never one it still holds.
 
 The pool keeps at most one free buffer (the memory of the last result dropped), only for results
-of at least :data:`MIN_BYTES` and at most :data:`MAX_BYTES`; :meth:`OutputPool.clear` gives it
-back to the system. Buffers come from numpy (which asks the kernel for transparent huge pages
+of at least :data:`MIN_BYTES` and at most :data:`MAX_BYTES`. Buffers come from numpy (which asks the kernel for transparent huge pages
 where it offers them: on the benchmark machine the first call of a process then took 1.5x the
 warm call's time, against 1.9-2.6x with normal pages, plain anonymous maps).
 """
@@ -68,11 +67,6 @@ class OutputPool:
     def _put(self, backing: FloatArray) -> None:
         with self._lock:
             self._free = backing
-
-    def clear(self) -> None:
-        """Drop the free buffer (its memory goes back to the system)."""
-        with self._lock:
-            self._free = None
 
     def _expected_refs(self) -> int:
         """References to a buffer when its result dies and nothing else holds it (measured
