@@ -24,7 +24,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
-from typing import IO, Any, Self, cast
+from typing import IO, TYPE_CHECKING, Any, cast
 
 import tornado.ioloop
 import tornado.web
@@ -34,6 +34,9 @@ from meshcat.servers import zmqserver
 
 from retarget.errors import ViewerError
 from retarget.teleop.exposure import warn_if_exposed
+
+if TYPE_CHECKING:  # typing.Self is Python 3.11+: only the type checker reads it
+    from typing import Self
 
 DEFAULT_HOST = "127.0.0.1"
 FIRST_WEB_PORT = 7000
