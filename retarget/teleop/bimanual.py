@@ -230,13 +230,11 @@ class BimanualLoop:
     def _ended(self, stop_when_finished: bool) -> str | None:
         """Why neither side can go on (None while one can): every side's source finished
         (with ``stop_when_finished``), or is dead with its command at the safe pose."""
-        finished = dead = 0
+        finished = 0
         for loop in self.sides.values():
             if stop_when_finished and loop.source.finished:
                 finished += 1
-            elif loop._supervision["source"].dead and loop.safety.at_safe_pose():
-                dead += 1
-            else:
+            elif not (loop._supervision["source"].dead and loop.safety.at_safe_pose()):
                 return None
         return "source finished" if finished == len(self.sides) else STOPPED_SOURCE_FAILED
 

@@ -68,7 +68,3 @@ class CollisionGuard:
         """This tick's command is the mapping's own clear output (not checked): the next
         overlapping command starts from itself, not from a pose before it."""
         self.post.reset()
-
-    def reset(self) -> None:
-        """Forget the warm start (a new run)."""
-        self.post.reset()

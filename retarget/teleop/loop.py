@@ -210,6 +210,8 @@ class TeleopLoop:
         #: mapping avoids collisions: :mod:`retarget.teleop.keep_apart`)
         guard = CollisionGuard(self.slave) if avoids_collisions(mapping) else None
         self.collision_guard = guard if guard is not None and guard.active else None
+        #: commands the guard moved before it failed and was switched off (0: it did not)
+        self._kept_apart_before_failure = 0
         self._last_command: FloatArray = self.safety.command.copy()
         self._recovering = False
         self._caught_up_counts = False
@@ -300,6 +302,7 @@ class TeleopLoop:
         try:
             apart = self.collision_guard.apart(command)
         except Exception as exc:  # the guard must never end the run (it only adds safety)
+            self._kept_apart_before_failure = self.collision_guard.moved
             self.collision_guard = None
             text = " ".join(f"{type(exc).__name__}: {exc}".split())[:200]
             self._warn(f"collision guard failed and is off for this run: {text}")
@@ -704,7 +707,8 @@ class TeleopLoop:
         s.rejected = {**self.guard.rejected, **self.safety.rejected}
         s.input_clamps = self.guard.clamped
         s.velocity_clamps = self.safety.velocity_clamped
-        s.kept_apart = self.collision_guard.moved if self.collision_guard is not None else 0
+        guard = self.collision_guard
+        s.kept_apart = guard.moved if guard is not None else self._kept_apart_before_failure
         s.limit_clamps = self.safety.limit_clamped
         s.states = dict(self.safety.state_ticks)
 

@@ -216,7 +216,10 @@ def test_a_failing_guard_is_switched_off_with_a_warning() -> None:
     def broken(command: np.ndarray) -> np.ndarray:
         raise RuntimeError("solver exploded")
 
-    loop.collision_guard.apart = broken  # type: ignore[method-assign]
+    guard = loop.collision_guard
+    guard.moved = 3  # commands it moved before failing: still counted in the summary
+    guard.apart = broken  # type: ignore[method-assign]
     stats = loop.run(max_steps=20, handle_signals=False)
     assert loop.collision_guard is None and stats.steps == 20
     assert any("collision guard failed and is off" in w for w in stats.warnings)
+    assert stats.kept_apart == 3
