@@ -216,7 +216,9 @@ def register(subparsers: Any) -> None:
         "--avoid-collisions; fingertip: on where the slave can oppose)",
     )
     p.add_argument("--quiet", action="store_true", help="no live status line")
-    p.set_defaults(run=run)
+    # what --session refuses when given: each side's settings come from the file
+    flags = {a.dest: a.option_strings[0] for a in p._actions if a.dest in SESSION_FILE_SETTINGS}
+    p.set_defaults(run=run, hand_flags={d: (flags[d], p.get_default(d)) for d in flags})
 
 
 def _safety(args: argparse.Namespace) -> SafetyConfig:
@@ -289,6 +291,16 @@ def _hand_settings(args: argparse.Namespace) -> dict[str, Any]:
 
 #: the per-side options of two hands (``--left-source`` ...), as argparse destinations
 SIDE_OPTIONS = ("source", "pose_source", "arm", "calibration", "base")
+#: the hand settings a session file gives per side ([left] and [right]), as argparse
+#: destinations: with --session, giving one on the command line is an error, not ignored
+SESSION_FILE_SETTINGS = (
+    "master", "source", "calibration", "arm", "pose_source", "method", "layout",
+    "glove_calibration", "glove_bits", "glove_stream", "replay_speed", "max_bytes", "obstacle",
+    "scene", "self_collision", "filter", "filter_on", "cutoff", "min_cutoff", "beta",
+    "input_margin", "velocity_scale", "stale_after", "safe_after", "safe_speed",
+    "wrist_workspace", "wrist_jump", "min_confidence", "contact_rate", "avoid_collisions",
+    "pinch",
+)  # fmt: skip
 
 
 def _given_side_flags(args: argparse.Namespace) -> list[str]:
@@ -307,14 +319,19 @@ def bimanual_options(args: argparse.Namespace) -> BimanualOptions:
     if args.session:
         if args.left or args.right:
             raise TeleopError("give --session FILE.toml or --left / --right, not both")
-        side_flags = _given_side_flags(args)
-        if side_flags:
+        given = _given_side_flags(args) + [
+            flag
+            for dest, (flag, default) in getattr(args, "hand_flags", {}).items()
+            if getattr(args, dest, default) != default
+        ]
+        if given:
             raise TeleopError(
-                f"{side_flags[0]}: with --session each side's settings come from the file "
+                f"{given[0]}: with --session each side's settings come from the file "
                 "(its [left] and [right] tables)"
             )
         return load_bimanual_file(
             args.session,
+            registry=tuple(args.registry) if args.registry else None,
             rate=args.rate,
             duration=args.duration,
             record=args.record,

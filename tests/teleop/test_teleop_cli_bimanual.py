@@ -236,3 +236,52 @@ def test_a_session_file_refuses_per_side_flags(
     assert "--right-source: with --session each side's settings come from the file" in (
         capsys.readouterr().err
     )
+
+
+@pytest.mark.parametrize(
+    "flags",
+    [
+        ["--filter", "one-euro"],
+        ["--method", "joint"],
+        ["--from", "human_left"],
+        ["--contact-rate", "0"],
+        ["--source", "synthetic"],
+        ["--no-pinch"],
+        ["--obstacle", "plane:z=0"],
+    ],
+)
+def test_a_session_file_refuses_the_hand_settings_it_gives_per_side(
+    flags: list[str], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A hand setting on the command line would be silently ignored beside --session (each
+    side's settings come from the file): it is one error instead."""
+    session = tmp_path / "s.toml"
+    session.write_text('[left]\nmaster = "human_left"\nslave = "sdh8"\n[right]\nslave = "sdh8"\n')
+    assert main(["teleop", "--session", str(session), *flags, "--duration", "0.1", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    flag = flags[0].replace("--no-", "--")  # named by its positive form
+    assert f"{flag}: with --session each side's settings come from the file" in err
+    assert err.count("\n") == 1
+
+
+def test_a_session_file_takes_the_registry_of_the_command_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """--registry reaches both sides of a session file (a hand registered there)."""
+    from retarget.model.resources import robots_dir
+
+    registry = tmp_path / "reg"
+    registry.mkdir()
+    for path in robots_dir().glob("sdh8*"):  # the descriptor and the files it names
+        (registry / path.name).write_bytes(path.read_bytes())
+    text = (registry / "sdh8.toml").read_text(encoding="utf-8")
+    (registry / "sdh8.toml").unlink()
+    (registry / "my_sdh.toml").write_text(
+        text.replace('name = "sdh8"', 'name = "my_sdh"'), encoding="utf-8"
+    )
+    session = tmp_path / "s.toml"
+    session.write_text('[left]\nmaster = "human_left"\nslave = "my_sdh"\n[right]\nslave = "sdh8"\n')
+    args = ["teleop", "--session", str(session), "--duration", "0.2", "--quiet"]
+    assert main(args) == 2  # the hand is not in the shipped registry
+    capsys.readouterr()
+    assert main([*args, "--registry", str(registry)]) == 0, capsys.readouterr().err
