@@ -329,6 +329,8 @@ def play_live_bimanual(
         )
         print(f"playing both pairs, looping ({stop})", flush=True)
         start = time.monotonic()
+        left = viewer.pairs["left"].stats  # one update per frame shown, on each side
+        before = left.calls
         shown = 0
         try:
             shown = viewer.play(
@@ -340,6 +342,7 @@ def play_live_bimanual(
             )
         except KeyboardInterrupt:
             print("stopped")
+            shown = left.calls - before
         print(f"showed {shown} frames in {time.monotonic() - start:.2f} s")
     return 0
 

@@ -140,3 +140,22 @@ def test_bimanual_sink_draws_both_sides_of_a_pair_command(
             assert np.allclose(pair._sent[path], matrix), path
     sink.close()
     assert sink.take_warnings() == []
+
+
+def test_cli_bimanual_view_counts_the_frames_shown_before_ctrl_c(
+    capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Ctrl-C during a two-pair live view reports the frames it did show (not 0)."""
+
+    def three_then_interrupted(self: BimanualViewer, left: object, right: object, *a: object,
+                               **k: object) -> int:  # fmt: skip
+        for pair in self.pairs.values():  # three frames shown on each side, then Ctrl-C
+            for _ in range(3):
+                pair.stats.add(0.001, 1)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(BimanualViewer, "play", three_then_interrupted)
+    code = main(["view", "--left", "human_left:sdh8", "--right", "human:sdh8"])
+    out = capsys.readouterr().out
+    assert code == 0
+    assert "stopped" in out and "showed 3 frames" in out
