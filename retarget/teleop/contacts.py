@@ -7,7 +7,9 @@ to the nearest opposing fingertip's distal link, surface distance [mm]; negative
 overlap). One measure costs about 50 us on the Allegro (collision detection and a few
 distance queries), so it is *sampled*: every ``ceil(rate / sample_rate)`` ticks (default
 :data:`DEFAULT_SAMPLE_HZ`, 20 Hz), in the loop's thread, after the command went to the sinks
-(the latency does not include it; the tick's compute time does). The figures
+(the latency does not include it; the tick's compute time does). In a two-hand loop each
+side samples after its own command, before the other side's step and before the pair's sinks
+(both sides sample on the same ticks). The figures
 (:class:`~retarget.teleop.stats.ContactStats`) are part of the loop statistics: on the
 status line, in the end-of-session summary and in what is saved with the recording. A slave
 without collision geometry (the SDH-like hands) has no measures, and the statistics say so.
